@@ -7,6 +7,7 @@
 //   40..59   law evaluation / configuration
 //   60..79   reference generators
 //   80..99   control step (interim supervision until the supervisor lands)
+//   100..119 drives and the firmware node (arming, feedback)
 #pragma once
 
 #include <cstdint>
@@ -45,6 +46,13 @@ enum class ErrorCode : std::uint16_t {
   kActuatedOverspeed = 80,    // |dq| of an actuated joint above the velocity envelope
   kPeriodInvalid = 81,        // period_s <= 0 or not finite
   kLimitInvalid = 82,         // a torque or velocity limit <= 0 or NaN
+
+  // Drives and the firmware node.
+  kArmTimeout = 100,          // arming: not every drive replied within the timeout
+  kArmFeedbackInvalid = 101,  // arming: a reply at an encoding limit (state not sane)
+  kFeedbackTimeout = 102,     // running: a drive sent no fresh reply for N periods
+  kDriveConfigInvalid = 103,  // motor ids repeated / out of range, or a bad drive range
+  kNodeConfigInvalid = 104,   // a timeout of zero periods, or a bad rate
 };
 
 // A short, stable, human-readable name ("kMassNotPositive" -> "mass_not_positive").
@@ -71,6 +79,11 @@ constexpr const char* ErrorName(ErrorCode code) {
     case ErrorCode::kActuatedOverspeed: return "actuated_overspeed";
     case ErrorCode::kPeriodInvalid: return "period_invalid";
     case ErrorCode::kLimitInvalid: return "limit_invalid";
+    case ErrorCode::kArmTimeout: return "arm_timeout";
+    case ErrorCode::kArmFeedbackInvalid: return "arm_feedback_invalid";
+    case ErrorCode::kFeedbackTimeout: return "feedback_timeout";
+    case ErrorCode::kDriveConfigInvalid: return "drive_config_invalid";
+    case ErrorCode::kNodeConfigInvalid: return "node_config_invalid";
   }
   return "unknown";
 }

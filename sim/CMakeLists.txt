@@ -8,8 +8,9 @@ add_library(agat_sim_headers INTERFACE)
 target_include_directories(agat_sim_headers INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(agat_sim_headers INTERFACE agat_core)
 
-add_library(agat_sim STATIC src/scenario.cpp src/runner.cpp src/outputs.cpp src/sweep.cpp)
-target_link_libraries(agat_sim PUBLIC agat_sim_headers yaml-cpp Threads::Threads)
+add_library(agat_sim STATIC src/scenario.cpp src/runner.cpp src/outputs.cpp src/sweep.cpp
+                            src/plant_node.cpp src/sil.cpp)
+target_link_libraries(agat_sim PUBLIC agat_sim_headers agat_hal_inproc yaml-cpp Threads::Threads)
 target_compile_options(agat_sim PRIVATE -Wall -Wextra -Werror -Wno-maybe-uninitialized)
 target_compile_definitions(agat_sim PRIVATE
     AGAT_SOURCE_PLOTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/plots")
@@ -19,3 +20,7 @@ target_link_libraries(agat-sim PRIVATE agat_sim CLI11::CLI11)
 target_compile_options(agat-sim PRIVATE -Wall -Wextra -Werror)
 target_compile_definitions(agat-sim PRIVATE
     AGAT_SOURCE_SCENARIOS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenarios")
+
+add_executable(agat-plant apps/agat_plant.cpp)
+target_link_libraries(agat-plant PRIVATE agat_sim agat_hal_socketcan CLI11::CLI11)
+target_compile_options(agat-plant PRIVATE -Wall -Wextra -Werror)

@@ -36,6 +36,8 @@ add_test(NAME mit_codec_vs_python
                  ${CMAKE_CURRENT_SOURCE_DIR}/can/check_mit_vectors.py ${PROJECT_SOURCE_DIR}/firmware/protocol/mit_ak80_6.dbc)
 set_tests_properties(mit_codec_vs_python PROPERTIES LABELS unit)
 
+agat_unit_test(test_sil test_sil.cpp)
+
 agat_unit_test(test_sim test_sim.cpp)
 add_dependencies(test_sim agat-sim)
 target_compile_definitions(test_sim PRIVATE

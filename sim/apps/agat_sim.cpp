@@ -1,5 +1,6 @@
 // agat-sim: the closed-loop simulator of the AGAT firmware.
-//   agat-sim run SCENARIO.yaml --out DIR [--plot]
+//   agat-sim run SCENARIO.yaml --out DIR [--plot] [--transport direct|inproc] [--logs]
+//   agat-sim join SCENARIO.yaml --plant-log P --fw-log F --out DIR [--plot]
 //   agat-sim list
 //   agat-sim sweep SCENARIO.yaml --grid Q=LO:HI:N --grid Q=LO:HI:N --out DIR
 #include <CLI/CLI.hpp>
@@ -15,6 +16,7 @@
 #include "sim/outputs.hpp"
 #include "sim/runner.hpp"
 #include "sim/scenario.hpp"
+#include "sim/sil.hpp"
 #include "sim/sweep.hpp"
 
 namespace fs = std::filesystem;
@@ -47,7 +49,16 @@ std::string Fmt(double v, const char* f = "%.4g") {
 }
 std::string FmtOpt(const std::optional<double>& v) { return v ? Fmt(*v) + " s" : "never"; }
 
-int RunCommand(const std::string& scenario_path, const std::string& out_dir, bool plot, bool quiet) {
+// How a run is produced: the direct loop, the in-process bus SIL, or the
+// logs of a two-process SIL run.
+struct RunSource {
+  std::string transport = "direct";  // direct | inproc | join
+  bool logs = false;                 // inproc: also write plant_log.csv and fw_log.csv
+  std::string plant_log, fw_log;     // join
+};
+
+int RunCommand(const std::string& scenario_path, const std::string& out_dir, bool plot, bool quiet,
+               const RunSource& src) {
   const sim::Scenario s = sim::LoadScenario(scenario_path);  // before anything is created
   sim::StagingDir stage(out_dir);
   sim::RunResult r;
@@ -59,7 +70,18 @@ int RunCommand(const std::string& scenario_path, const std::string& out_dir, boo
     std::setvbuf(f, buffer, _IOFBF, sizeof buffer);
     sim::CsvWriter csv(f);
     try {
-      r = sim::Run(s, &csv);
+      if (src.transport == "direct") {
+        r = sim::Run(s, &csv);
+      } else if (src.transport == "inproc") {
+        sim::InProcOptions o;
+        if (src.logs) {
+          o.plant_log_path = stage.File("plant_log.csv");
+          o.fw_log_path = stage.File("fw_log.csv");
+        }
+        r = sim::RunInProc(s, &csv, o);
+      } else {
+        r = sim::JoinLogs(s, src.plant_log, src.fw_log, &csv);
+      }
     } catch (...) {
       std::fclose(f);
       throw;
@@ -83,8 +105,8 @@ int RunCommand(const std::string& scenario_path, const std::string& out_dir, boo
 
   if (!quiet) {
     const auto& m = r.summary;
-    std::printf("%s: %ld periods at %g Hz, stopped by: %s%s\n", s.name.c_str(), r.steps, s.rate_hz,
-                r.stop_reason.c_str(), r.faults.empty() ? "" : (", fault " + r.faults[0].name + " at " +
+    std::printf("%s (%s): %ld periods at %g Hz, stopped by: %s%s\n", s.name.c_str(), r.transport.c_str(),
+                r.steps, s.rate_hz, r.stop_reason.c_str(), r.faults.empty() ? "" : (", fault " + r.faults[0].name + " at " +
                                                                    Fmt(r.faults[0].t_s) + " s").c_str());
     std::printf("  %-22s %s rad\n", "final |e|", Fmt(m.final_abs_e_rad(), "%.3e").c_str());
     std::printf("  %-22s %s\n", "|e| < 0.01 rad from", FmtOpt(m.t_converge_s()).c_str());
@@ -93,6 +115,7 @@ int RunCommand(const std::string& scenario_path, const std::string& out_dir, boo
     std::printf("  %-22s %s rad/s\n", "max |dq1|", Fmt(m.max_abs_dq_act_rad_s()).c_str());
     std::printf("  %-22s %s\n", "|dq1| > 50 rad/s at", FmtOpt(m.t_escape_s()).c_str());
     std::printf("wrote %s/trajectory.csv, %s/summary.json", out_dir.c_str(), out_dir.c_str());
+    if (src.logs) std::printf(", plant_log.csv, fw_log.csv");
     for (const auto& p : pngs) std::printf(", %s", p.c_str());
     std::printf("\n");
   }
@@ -169,6 +192,24 @@ int main(int argc, char** argv) {
   run->add_option("--out", out_dir, "output folder (created if missing)")->required();
   run->add_flag("--plot", plot, "draw the seed's panels with gnuplot");
   run->add_flag("--quiet", quiet, "print nothing on success");
+  RunSource src;
+  run->add_option("--transport", src.transport,
+                  "direct: the control step called directly (ideal or modelled sensing); inproc: the firmware "
+                  "node and the emulated AK80-6 drives over the in-process CAN bus (SIL, lockstep)")
+      ->check(CLI::IsMember({"direct", "inproc"}))
+      ->default_str("direct");
+  run->add_flag("--logs", src.logs, "with --transport inproc: also write plant_log.csv and fw_log.csv");
+
+  RunSource join_src;
+  join_src.transport = "join";
+  auto* join = app.add_subcommand(
+      "join", "the trajectory of a two-process SIL run (agat-plant + agat-fw in lockstep) from their logs");
+  join->add_option("scenario", scenario, "the scenario file both nodes ran")->required();
+  join->add_option("--plant-log", join_src.plant_log, "agat-plant's plant_log.csv")->required();
+  join->add_option("--fw-log", join_src.fw_log, "agat-fw's fw_log.csv")->required();
+  join->add_option("--out", out_dir, "output folder (created if missing)")->required();
+  join->add_flag("--plot", plot, "draw the seed's panels with gnuplot");
+  join->add_flag("--quiet", quiet, "print nothing on success");
 
   auto* list = app.add_subcommand("list", "list the scenario files the project ships");
 
@@ -188,7 +229,11 @@ int main(int argc, char** argv) {
 
   CLI11_PARSE(app, argc, argv);
   try {
-    if (*run) return RunCommand(scenario, out_dir, plot, quiet);
+    if (*run) {
+      if (src.logs && src.transport != "inproc") throw std::invalid_argument("--logs needs --transport inproc");
+      return RunCommand(scenario, out_dir, plot, quiet, src);
+    }
+    if (*join) return RunCommand(scenario, out_dir, plot, quiet, join_src);
     if (*list) return ListCommand();
     if (*sweep) return SweepCommand(scenario, grids, out_dir, threads, duration_s, !no_plot);
   } catch (const std::exception& e) {

@@ -115,6 +115,7 @@ std::string SummaryJson(const Scenario& s, const RunResult& r) {
   j += s.supervisor ? "true" : "false";
   j += ",\n  \"sensing\": ";
   j += s.sensing.kind == SensingKind::kIdeal ? "\"ideal\"" : "\"drive\"";
+  j += ",\n  \"transport\": " + JsonString(r.transport);
   j += ",\n  \"stop_reason\": " + JsonString(r.stop_reason);
   j += ",\n  \"final_state\": " + JsonString(r.final_state);
   j += ",\n  \"faults\": [";

@@ -9,64 +9,12 @@
 #include "fw/control_step.hpp"
 #include "fw/drive_quantization.hpp"
 #include "fw/pendubot_model.hpp"
+#include "sim/control_setup.hpp"
+#include "sim/plant.hpp"
 #include "sim/rk4.hpp"
 
 namespace sim {
 namespace {
-
-// Deterministic Gaussian noise: splitmix64 and Box-Muller (same numbers on
-// every platform, unlike std::normal_distribution).
-class Gaussian {
- public:
-  explicit Gaussian(std::uint64_t seed) : state_(seed) {}
-  double Next() {
-    if (has_spare_) {
-      has_spare_ = false;
-      return spare_;
-    }
-    double u1 = 0.0;
-    do {
-      u1 = Uniform();
-    } while (u1 <= 0.0);
-    const double u2 = Uniform();
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    spare_ = r * std::sin(2.0 * M_PI * u2);
-    has_spare_ = true;
-    return r * std::cos(2.0 * M_PI * u2);
-  }
-
- private:
-  double Uniform() {  // [0, 1)
-    std::uint64_t z = (state_ += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    z ^= z >> 31;
-    return static_cast<double>(z >> 11) * (1.0 / 9007199254740992.0);
-  }
-  std::uint64_t state_;
-  double spare_ = 0.0;
-  bool has_spare_ = false;
-};
-
-template <int N>
-fw::ChainParams<double, N> ChainParamsOf(const Scenario& s) {
-  fw::ChainParams<double, N> p;
-  for (int i = 0; i < N; ++i) p.links[static_cast<std::size_t>(i)] = s.links[static_cast<std::size_t>(i)];
-  p.g_m_s2 = s.g_m_s2;
-  p.coulomb_width_rad_s = s.coulomb_width_rad_s;
-  return p;
-}
-
-template <int N>
-struct PlantFor {
-  using Model = fw::ChainModel<double, N>;
-  static Model Make(const Scenario& s) { return Model(ChainParamsOf<N>(s)); }
-};
-template <>
-struct PlantFor<2> {  // the pendubot's closed form: the same dynamics, faster
-  using Model = fw::PendubotModel<double>;
-  static Model Make(const Scenario& s) { return Model(fw::PendubotFromChain(ChainParamsOf<2>(s))); }
-};
 
 // Sensing: the state the firmware sees.
 template <int N>
@@ -111,21 +59,8 @@ RunResult RunTyped(const Scenario& s, RowSink* sink) {
   using Model = typename PlantFor<N>::Model;
   const Model plant = PlantFor<N>::Make(s);
 
-  const fw::ChainParams<double, N> params = ChainParamsOf<N>(s);
-  std::array<int, L> passive{};
-  std::array<fw::AgatGains<double>, L> gains{};
-  std::array<fw::Reference<double>, L> refs{};
-  for (int j = 0; j < L; ++j) {
-    passive[static_cast<std::size_t>(j)] = s.passive[static_cast<std::size_t>(j)];
-    gains[static_cast<std::size_t>(j)] = s.gains[static_cast<std::size_t>(j)];
-    refs[static_cast<std::size_t>(j)] = s.references[static_cast<std::size_t>(j)];
-  }
-  fw::ControlLimits<double> limits;
-  limits.torque_Nm = s.torque_limit_Nm;
-  limits.dq_act_rad_s = s.dq1_limit_rad_s;
-  limits.supervise = s.supervisor;
   fw::ControlStep<double, N, L> control;
-  const fw::ErrorCode init = control.Init(params, passive, gains, refs, limits);
+  const fw::ErrorCode init = InitControlStep<N, L>(s, &control);
   if (init != fw::ErrorCode::kOk) {
     throw std::runtime_error(std::string("the control step refused the scenario: ") + fw::ErrorName(init));
   }

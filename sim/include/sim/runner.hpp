@@ -26,6 +26,7 @@ struct RunResult {
   SummaryAccumulator summary;
   std::vector<FaultEvent> faults;
   std::string stop_reason;       // "duration", "plant_non_finite"
+  std::string transport = "direct";  // "direct", "inproc" (bus SIL), "joined-logs" (two processes)
   std::string final_state;       // the control step's state at the end
   long steps = 0;                // controller periods simulated
   long torque_limited_steps = 0; // periods in which the demand was clamped

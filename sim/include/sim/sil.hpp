@@ -1,0 +1,128 @@
+// Software in the loop over a CAN bus: the firmware node and the plant node
+// exchanging MIT/AK frames, either in one process on the in-process bus
+// (RunInProc, `agat-sim run --transport inproc`) or as two processes on
+// SocketCAN (agat-fw + agat-plant), whose two logs JoinLogs() turns into
+// the same trajectory.
+//
+// Over a bus, the firmware sees what the drives report (16-bit wrapped
+// position, 12-bit velocity) and the plant applies what the command frame
+// carries (12-bit torque within the drive's range): `sensing: ideal` has no
+// meaning there, and the scenario's noise, if any, is added by the drives.
+//
+// Row k of the trajectory pairs the plant's period k (true state at its
+// start, the torque the drive applied over it) with the firmware's running
+// step k (reference, control state). In lockstep these line up exactly, so
+// the in-process run and the two-process run give the same bytes.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "fw/firmware_node.hpp"
+#include "sim/outputs.hpp"
+#include "sim/plant_node.hpp"
+#include "sim/runner.hpp"
+#include "sim/scenario.hpp"
+
+namespace sim {
+
+// Node timing from a scenario: the run lasts steps() periods after arming.
+fw::NodeTiming<double> NodeTimingOf(const Scenario& s);
+
+// ---- the firmware log (agat-fw --log, and the in-process SIL) ----
+
+// Per running step: what the trajectory needs from the firmware side.
+struct FwStepRecord {
+  long k = 0;
+  double t_s = 0.0;
+  std::string control_state;  // "running" / "stopped": the trajectory's `state`
+  int control_code = 0;
+  std::array<double, kMaxPlantLinks> ref_q_rad{};  // per passive joint
+  std::array<double, kMaxPlantLinks> ref_dq_rad_s{};
+  std::array<double, kMaxPlantLinks> demand_Nm{};  // per actuated joint
+  bool torque_limited = false;
+};
+
+std::vector<std::string> FwLogColumns(int links, const std::vector<int>& passive);
+
+// One cycle of the node as a log line (FwLogColumns order). `late_us` is the
+// wake-up lateness of the cycle (0 in the in-process SIL).
+template <int N, int L>
+std::string FwLogLine(const fw::CycleRecord<double, N, L>& r, double late_us) {
+  std::string s = std::to_string(r.cycle) + ',' + std::to_string(r.k) + ',';
+  auto add = [&s](double v) {
+    AppendNumber(&s, v);
+    s += ',';
+  };
+  add(r.t_s);
+  s += fw::NodeStateName(r.state);
+  s += ',';
+  s += std::to_string(static_cast<int>(r.code)) + ',';
+  s += fw::ControlStateName(r.control.state);
+  s += ',';
+  s += std::to_string(static_cast<int>(r.control.code)) + ',';
+  for (int i = 0; i < N; ++i) add(r.q_rad(i));
+  for (int i = 0; i < N; ++i) add(r.dq_rad_s(i));
+  for (int j = 0; j < L; ++j) add(r.control.reference[static_cast<std::size_t>(j)].q_rad);
+  for (int j = 0; j < L; ++j) add(r.control.reference[static_cast<std::size_t>(j)].dq_rad_s);
+  for (int i = 0; i < N - L; ++i) add(r.control.demand_Nm(i));
+  for (int i = 0; i < N; ++i) add(r.command_Nm(i));
+  s += (r.control.torque_limited || r.drive_limited) ? "1," : "0,";
+  s += r.sent_torque ? "1," : "0,";
+  s += r.all_fresh ? "1," : "0,";
+  AppendNumber(&s, late_us);
+  return s;
+}
+
+template <int N, int L>
+FwStepRecord FwStepOf(const fw::CycleRecord<double, N, L>& r) {
+  FwStepRecord f;
+  f.k = static_cast<long>(r.k);
+  f.t_s = r.t_s;
+  f.control_state = fw::ControlStateName(r.control.state);
+  f.control_code = static_cast<int>(r.control.code);
+  for (int j = 0; j < L; ++j) {
+    f.ref_q_rad[static_cast<std::size_t>(j)] = r.control.reference[static_cast<std::size_t>(j)].q_rad;
+    f.ref_dq_rad_s[static_cast<std::size_t>(j)] = r.control.reference[static_cast<std::size_t>(j)].dq_rad_s;
+  }
+  for (int i = 0; i < N - L; ++i) f.demand_Nm[static_cast<std::size_t>(i)] = r.control.demand_Nm(i);
+  f.torque_limited = r.control.torque_limited || r.drive_limited;
+  return f;
+}
+
+// ---- the trajectory from the two sides ----
+
+class TrajectoryAssembler {
+ public:
+  // Writes the header to `sink` (may be null).
+  TrajectoryAssembler(const Scenario& s, RowSink* sink);
+  // Row k; p.k must equal f.k and follow the previous row.
+  void Add(const PlantStepRecord& p, const FwStepRecord& f);
+  RunResult& result() { return r_; }
+
+ private:
+  const Scenario& s_;
+  RowSink* sink_;
+  std::vector<int> actuated_;
+  RunResult r_;
+  std::string prev_state_ = "running";
+  std::vector<double> row_;
+};
+
+struct InProcOptions {
+  std::string plant_log_path;  // "" = none
+  std::string fw_log_path;     // "" = none
+};
+
+// The in-process SIL: the firmware node and the plant node on the in-process
+// bus, in lockstep. Throws std::runtime_error on a refused scenario.
+RunResult RunInProc(const Scenario& s, RowSink* sink, const InProcOptions& options);
+
+// The trajectory of a two-process run from its logs (agat-plant --log and
+// agat-fw --log). Throws std::runtime_error naming the file and line of a
+// malformed log, or a step missing on one side.
+RunResult JoinLogs(const Scenario& s, const std::string& plant_log, const std::string& fw_log, RowSink* sink);
+
+}  // namespace sim

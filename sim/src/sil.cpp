@@ -1,0 +1,385 @@
+#include "sim/sil.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <stdexcept>
+
+#include "fw/control_step.hpp"
+#include "fw/firmware_node.hpp"
+#include "fw/scalar_math.hpp"
+#include "inproc_bus.hpp"
+#include "sim/control_setup.hpp"
+
+namespace sim {
+
+fw::NodeTiming<double> NodeTimingOf(const Scenario& s) {
+  fw::NodeTiming<double> t;
+  t.rate_hz = s.rate_hz;
+  t.run_steps = s.steps();
+  // Half a second to arm and 20 periods of feedback timeout, whatever the rate.
+  t.arm_timeout_periods = static_cast<std::uint32_t>(std::ceil(0.5 * s.rate_hz));
+  t.feedback_timeout_periods = 20;
+  return t;
+}
+
+std::vector<std::string> FwLogColumns(int links, const std::vector<int>& passive) {
+  std::vector<std::string> c{"cycle", "k", "t", "node_state", "node_code", "control_state", "control_code"};
+  for (int i = 1; i <= links; ++i) c.push_back("q" + std::to_string(i) + "_meas");
+  for (int i = 1; i <= links; ++i) c.push_back("dq" + std::to_string(i) + "_meas");
+  for (int p : passive) c.push_back("q" + std::to_string(p + 1) + "ref");
+  for (int p : passive) c.push_back("dq" + std::to_string(p + 1) + "ref");
+  for (int i = 0; i < links; ++i) {
+    bool is_passive = false;
+    for (int p : passive) is_passive = is_passive || p == i;
+    if (!is_passive) c.push_back("u" + std::to_string(i + 1) + "_demand");
+  }
+  for (int i = 1; i <= links; ++i) c.push_back("cmd" + std::to_string(i) + "_Nm");
+  c.push_back("torque_limited");
+  c.push_back("sent_torque");
+  c.push_back("all_fresh");
+  c.push_back("late_us");
+  return c;
+}
+
+namespace {
+
+std::vector<int> ActuatedOf(const Scenario& s) {
+  std::vector<int> a;
+  for (int i = 0; i < s.links_count(); ++i) {
+    bool is_passive = false;
+    for (int p : s.passive) is_passive = is_passive || p == i;
+    if (!is_passive) a.push_back(i);
+  }
+  return a;
+}
+
+std::string Join(const std::vector<std::string>& cols) {
+  std::string s;
+  for (std::size_t i = 0; i < cols.size(); ++i) s += (i ? "," : "") + cols[i];
+  return s;
+}
+
+// Writes lines to a file (host side; failures throw with the path).
+class LineFile {
+ public:
+  LineFile() = default;
+  void Open(const std::string& path, const std::string& header) {
+    if (path.empty()) return;
+    path_ = path;
+    f_ = std::fopen(path.c_str(), "w");
+    if (f_ == nullptr) throw std::runtime_error("cannot write " + path);
+    Line(header);
+  }
+  ~LineFile() {
+    if (f_ != nullptr) std::fclose(f_);
+  }
+  bool open() const { return f_ != nullptr; }
+  void Line(const std::string& s) {
+    if (f_ == nullptr) return;
+    std::fputs(s.c_str(), f_);
+    std::fputc('\n', f_);
+  }
+  void Close() {
+    if (f_ != nullptr && std::fclose(f_) != 0) {
+      f_ = nullptr;
+      throw std::runtime_error("cannot write " + path_);
+    }
+    f_ = nullptr;
+  }
+
+ private:
+  std::string path_;
+  std::FILE* f_ = nullptr;
+};
+
+template <int N, int L>
+RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& options) {
+  fw::ControlStep<double, N, L> control;
+  fw::ErrorCode code = InitControlStep<N, L>(s, &control);
+  if (code != fw::ErrorCode::kOk) {
+    throw std::runtime_error(std::string("the control step refused the scenario: ") + fw::ErrorName(code));
+  }
+  auto node = std::make_unique<fw::FirmwareNode<double, N, L>>();
+  code = node->Init(control, fw::MitDriveConfig<double, N>{}, NodeTimingOf(s));
+  if (code != fw::ErrorCode::kOk) {
+    throw std::runtime_error(std::string("the firmware node refused the scenario: ") + fw::ErrorName(code));
+  }
+  PlantNodeOptions po;
+  po.lockstep = true;
+  std::unique_ptr<PlantNode> plant = PlantNode::Create(s, po);
+
+  hal::InProcBus bus;
+  auto fw_port = std::make_unique<hal::InProcPort>();
+  auto plant_port = std::make_unique<hal::InProcPort>();
+  bus.Attach(fw_port.get());
+  bus.Attach(plant_port.get());
+
+  LineFile plant_log;
+  plant_log.Open(options.plant_log_path, Join(PlantLogColumns(N)));
+  LineFile fw_log;
+  fw_log.Open(options.fw_log_path, Join(FwLogColumns(N, s.passive)));
+
+  TrajectoryAssembler traj(s, sink);
+  std::vector<PlantStepRecord> plant_steps;  // waiting for their firmware step
+  plant->on_step = [&](const PlantStepRecord& r) {
+    plant_steps.push_back(r);
+    plant_log.Line(PlantLogLine(r, N));
+  };
+  long next_row = 0;
+  std::string stop_reason = "duration";
+
+  node->Start();
+  std::vector<fw::CanFrame> replies;
+  typename fw::FirmwareNode<double, N, L>::Frames out{};
+  const long max_cycles = s.steps() + 10 + static_cast<long>(std::ceil(0.5 * s.rate_hz));
+  for (long cycle = 0; cycle < max_cycles && !node->Finished(); ++cycle) {
+    bus.SetTimeMicros(static_cast<std::uint64_t>(std::llround(static_cast<double>(cycle) * 1e6 / s.rate_hz)));
+    fw::CanFrame f;
+    while (fw_port->Receive(&f) == hal::CanStatus::kOk) node->Receive(f);
+    const int n = node->Cycle(&out);
+    const auto& rec = node->record();
+    fw_log.Line(FwLogLine<N, L>(rec, 0.0));
+    for (int i = 0; i < n; ++i) fw_port->Send(out[static_cast<std::size_t>(i)]);
+    // The plant answers within the same cycle (lockstep).
+    replies.clear();
+    while (plant_port->Receive(&f) == hal::CanStatus::kOk) plant->OnFrame(f, 0.0, &replies);
+    for (const fw::CanFrame& r : replies) plant_port->Send(r);
+    if (rec.k >= 0) {
+      if (plant_steps.empty() || plant_steps.front().k != rec.k) {
+        throw std::logic_error("in-process SIL: the plant did not step with the firmware");
+      }
+      traj.Add(plant_steps.front(), FwStepOf<N, L>(rec));
+      plant_steps.erase(plant_steps.begin());
+      ++next_row;
+    }
+    if (plant->diverged()) {
+      stop_reason = "plant_non_finite";
+      break;
+    }
+  }
+  plant_log.Close();
+  fw_log.Close();
+  RunResult& r = traj.result();
+  r.stop_reason = stop_reason;
+  r.transport = "inproc";
+  if (node->state() == fw::NodeState::kFault) {
+    r.faults.push_back({static_cast<int>(node->code()), fw::ErrorName(node->code()), r.summary.last_t_s()});
+  }
+  if (next_row != s.steps() + 1 && stop_reason == "duration") {
+    throw std::runtime_error("in-process SIL: " + std::to_string(next_row) + " steps ran, expected " +
+                             std::to_string(s.steps() + 1) + " (firmware node " +
+                             fw::NodeStateName(node->state()) + ", " + fw::ErrorName(node->code()) + ")");
+  }
+  return r;
+}
+
+// ---- reading logs ----
+
+struct CsvTable {
+  std::string path;
+  std::map<std::string, std::size_t> index;
+  std::size_t columns = 0;
+};
+
+std::vector<std::string> Split(const std::string& line) {
+  std::vector<std::string> v;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    v.push_back(line.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return v;
+}
+
+double ParseNumber(const std::string& text, const std::string& where) {
+  if (text == "inf") return std::numeric_limits<double>::infinity();
+  if (text == "-inf") return -std::numeric_limits<double>::infinity();
+  if (text == "nan") return std::numeric_limits<double>::quiet_NaN();
+  double v = 0.0;
+  const auto res = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (res.ec != std::errc() || res.ptr != text.data() + text.size()) {
+    throw std::runtime_error(where + ": not a number: '" + text + "'");
+  }
+  return v;
+}
+
+class LogReader {
+ public:
+  LogReader(const std::string& path, const std::vector<std::string>& expected) : path_(path), in_(path) {
+    if (!in_) throw std::runtime_error(path + ": cannot read");
+    std::string header;
+    if (!std::getline(in_, header)) throw std::runtime_error(path + ": empty");
+    const std::string want = Join(expected);
+    if (header != want) {
+      throw std::runtime_error(path + ": line 1: the header is not the expected one for this scenario: '" +
+                               header + "' (expected '" + want + "')");
+    }
+    const std::vector<std::string> cols = Split(header);
+    for (std::size_t i = 0; i < cols.size(); ++i) index_[cols[i]] = i;
+  }
+  bool Next() {
+    std::string line;
+    if (!std::getline(in_, line)) return false;
+    ++line_no_;
+    fields_ = Split(line);
+    if (fields_.size() != index_.size()) {
+      throw std::runtime_error(Where() + ": " + std::to_string(fields_.size()) + " fields, expected " +
+                               std::to_string(index_.size()));
+    }
+    return true;
+  }
+  const std::string& Text(const std::string& col) const { return fields_[index_.at(col)]; }
+  double Number(const std::string& col) const { return ParseNumber(Text(col), Where() + ", column " + col); }
+  long Integer(const std::string& col) const {
+    const double v = Number(col);
+    return static_cast<long>(v);
+  }
+  std::string Where() const { return path_ + ": line " + std::to_string(line_no_ + 1); }
+
+ private:
+  std::string path_;
+  std::ifstream in_;
+  std::map<std::string, std::size_t> index_;
+  std::vector<std::string> fields_;
+  long line_no_ = 0;
+};
+
+}  // namespace
+
+TrajectoryAssembler::TrajectoryAssembler(const Scenario& s, RowSink* sink)
+    : s_(s), sink_(sink), actuated_(ActuatedOf(s)) {
+  if (sink_ != nullptr) sink_->Header(TrajectoryColumns(s));
+  r_.stop_reason = "duration";
+  r_.transport = "inproc";
+}
+
+void TrajectoryAssembler::Add(const PlantStepRecord& p, const FwStepRecord& f) {
+  if (p.k != f.k || p.k != r_.steps + (r_.summary.rows() == 0 ? 0 : 1)) {
+    throw std::runtime_error("trajectory: plant step " + std::to_string(p.k) + " paired with firmware step " +
+                             std::to_string(f.k) + " after " + std::to_string(r_.summary.rows()) + " rows");
+  }
+  const int n = s_.links_count();
+  const int l = s_.passive_count();
+  row_.clear();
+  double max_abs_e = 0.0;
+  const double t_s = f.t_s;
+  if (s_.pendubot_format) {
+    const double e = fw::WrapAngle(f.ref_q_rad[0] - p.q_rad[1]);
+    max_abs_e = std::fabs(e);
+    row_ = {t_s, p.q_rad[0], p.dq_rad_s[0], p.q_rad[1], p.dq_rad_s[1], f.ref_q_rad[0], f.ref_dq_rad_s[0],
+            e, std::cos(e), p.tau_Nm[static_cast<std::size_t>(actuated_[0])]};
+  } else {
+    row_.push_back(t_s);
+    for (int i = 0; i < n; ++i) row_.push_back(p.q_rad[static_cast<std::size_t>(i)]);
+    for (int i = 0; i < n; ++i) row_.push_back(p.dq_rad_s[static_cast<std::size_t>(i)]);
+    for (int j = 0; j < l; ++j) {
+      const double e = fw::WrapAngle(f.ref_q_rad[static_cast<std::size_t>(j)] -
+                                     p.q_rad[static_cast<std::size_t>(s_.passive[static_cast<std::size_t>(j)])]);
+      max_abs_e = std::fmax(max_abs_e, std::fabs(e));
+      row_.push_back(f.ref_q_rad[static_cast<std::size_t>(j)]);
+      row_.push_back(e);
+    }
+    for (int a : actuated_) row_.push_back(p.tau_Nm[static_cast<std::size_t>(a)]);
+  }
+  double max_abs_u = 0.0;
+  double max_abs_dq = 0.0;
+  double max_abs_demand = 0.0;
+  for (std::size_t i = 0; i < actuated_.size(); ++i) {
+    const auto a = static_cast<std::size_t>(actuated_[i]);
+    max_abs_u = std::fmax(max_abs_u, std::fabs(p.tau_Nm[a]));
+    max_abs_dq = std::fmax(max_abs_dq, std::fabs(p.dq_rad_s[a]));
+    max_abs_demand = std::fmax(max_abs_demand, std::fabs(f.demand_Nm[i]));
+  }
+  if (f.control_state != prev_state_) {
+    const auto c = static_cast<fw::ErrorCode>(f.control_code);
+    r_.faults.push_back({f.control_code, fw::ErrorName(c), t_s});
+    prev_state_ = f.control_state;
+  }
+  if (f.torque_limited) ++r_.torque_limited_steps;
+  r_.max_abs_demand_Nm = std::fmax(r_.max_abs_demand_Nm, max_abs_demand);
+  r_.summary.Add(t_s, max_abs_e, max_abs_u, max_abs_dq);
+  if (sink_ != nullptr) sink_->Row(row_.data(), static_cast<int>(row_.size()), f.control_state.c_str());
+  r_.steps = p.k;
+  r_.final_state = f.control_state;
+}
+
+RunResult RunInProc(const Scenario& s, RowSink* sink, const InProcOptions& options) {
+  const int n = s.links_count();
+  const int l = s.passive_count();
+  switch (n * 10 + l) {
+    case 21: return RunInProcTyped<2, 1>(s, sink, options);
+    case 31: return RunInProcTyped<3, 1>(s, sink, options);
+    case 41: return RunInProcTyped<4, 1>(s, sink, options);
+    case 42: return RunInProcTyped<4, 2>(s, sink, options);
+    default: break;
+  }
+  throw std::runtime_error(std::to_string(n) + " links with " + std::to_string(l) +
+                           " passive joints is not built in (supported: " + SupportedChains() + ")");
+}
+
+RunResult JoinLogs(const Scenario& s, const std::string& plant_log, const std::string& fw_log, RowSink* sink) {
+  const int n = s.links_count();
+  const std::vector<int> act = ActuatedOf(s);
+  LogReader plant(plant_log, PlantLogColumns(n));
+  LogReader fw(fw_log, FwLogColumns(n, s.passive));
+  TrajectoryAssembler traj(s, sink);
+  const long steps = s.steps();
+  long k = 0;
+  while (k <= steps) {
+    // The firmware's next running step.
+    bool found = false;
+    while (fw.Next()) {
+      if (fw.Integer("k") >= 0) {
+        found = true;
+        break;
+      }
+    }
+    if (!found) {
+      throw std::runtime_error(fw_log + ": ends after running step " + std::to_string(k - 1) + " of " +
+                               std::to_string(steps) + " (the firmware stopped early?)");
+    }
+    if (!plant.Next()) {
+      throw std::runtime_error(plant_log + ": ends after plant period " + std::to_string(k - 1) + " of " +
+                               std::to_string(steps));
+    }
+    FwStepRecord f;
+    f.k = fw.Integer("k");
+    f.t_s = fw.Number("t");
+    f.control_state = fw.Text("control_state");
+    f.control_code = static_cast<int>(fw.Integer("control_code"));
+    for (std::size_t j = 0; j < s.passive.size(); ++j) {
+      const std::string p = std::to_string(s.passive[j] + 1);
+      f.ref_q_rad[j] = fw.Number("q" + p + "ref");
+      f.ref_dq_rad_s[j] = fw.Number("dq" + p + "ref");
+    }
+    for (std::size_t i = 0; i < act.size(); ++i) f.demand_Nm[i] = fw.Number("u" + std::to_string(act[i] + 1) + "_demand");
+    f.torque_limited = fw.Text("torque_limited") == "1";
+    PlantStepRecord p;
+    p.k = plant.Integer("k");
+    p.t_s = plant.Number("t");
+    for (int i = 0; i < n; ++i) {
+      const std::string c = std::to_string(i + 1);
+      p.q_rad[static_cast<std::size_t>(i)] = plant.Number("q" + c);
+      p.dq_rad_s[static_cast<std::size_t>(i)] = plant.Number("dq" + c);
+      p.tau_Nm[static_cast<std::size_t>(i)] = plant.Number("tau" + c);
+    }
+    if (f.k != k || p.k != k) {
+      throw std::runtime_error(fw.Where() + " / " + plant.Where() + ": step " + std::to_string(k) +
+                               " expected, found firmware step " + std::to_string(f.k) + " and plant period " +
+                               std::to_string(p.k));
+    }
+    traj.Add(p, f);
+    ++k;
+  }
+  RunResult& r = traj.result();
+  r.transport = "joined-logs";
+  return r;
+}
+
+}  // namespace sim

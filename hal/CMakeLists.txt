@@ -11,3 +11,10 @@ target_link_libraries(agat_hal_inproc PUBLIC agat_hal)
 # Host-only (tests, simulation): the firmware's warnings and no exceptions,
 # but RTTI stays on so that UBSan's vptr check links in the asan preset.
 target_compile_options(agat_hal_inproc PRIVATE ${AGAT_FIRMWARE_WARNINGS} -fno-exceptions)
+
+# SocketCAN (Linux hosts). Compiles everywhere Linux headers exist; the
+# kernel needs CAN support at run time (the vcan tests run in a VM if not).
+add_library(agat_hal_socketcan STATIC socketcan/socketcan_port.cpp)
+target_include_directories(agat_hal_socketcan PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/socketcan)
+target_link_libraries(agat_hal_socketcan PUBLIC agat_hal)
+target_compile_options(agat_hal_socketcan PRIVATE ${AGAT_FIRMWARE_WARNINGS} -fno-exceptions)

@@ -44,6 +44,14 @@ target_compile_definitions(test_sim PRIVATE
     AGAT_SOURCE_SCENARIOS_DIR="${PROJECT_SOURCE_DIR}/sim/scenarios"
     AGAT_SIM_BIN="$<TARGET_FILE:agat-sim>")
 
+# ---- vcan: SIL over the real kernel's SocketCAN (natively or in a QEMU VM) ----
+add_executable(test_socketcan vcan/test_socketcan.cpp $<TARGET_OBJECTS:agat_catch_main>)
+target_link_libraries(test_socketcan PRIVATE agat_hal_socketcan Catch2::Catch2)
+target_compile_options(test_socketcan PRIVATE -Wall -Wextra -Werror)
+add_test(NAME vcan_sil
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan/run_vcan_tests.sh --build-dir ${CMAKE_BINARY_DIR})
+set_tests_properties(vcan_sil PROPERTIES LABELS vcan TIMEOUT 2400 RUN_SERIAL TRUE)
+
 # ---- benchmarks (tests/bench/, owned by the benchmark issue) ----
 add_subdirectory(bench)
 # ---- end benchmarks ----

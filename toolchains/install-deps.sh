@@ -11,6 +11,8 @@ packages=(
   valgrind
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
   qemu-system-arm
+  qemu-system-x86 cpio xz-utils
+  python3-can can-utils iproute2
 )
 
 missing=()

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "fw/agat_law.hpp"
+#include "fw/mit_protocol.hpp"
 #include "fw/chain_model.hpp"
 #include "fw/pendubot_model.hpp"
 #include "fw/reference.hpp"
@@ -248,6 +249,23 @@ struct ChainLawKernel {
   }
 };
 
+// One control period's frames for one drive: the firmware encodes a torque
+// command, the drive decodes it; the drive encodes its reply, the firmware
+// decodes it (SPEC section 6, AK80-6 ranges).
+struct FrameCodecKernel {
+  const PendubotTable<double>* t;
+  fw::DriveProfile<double> profile;
+  double Eval(std::size_t i) const {
+    const fw::CanFrame cmd = fw::mit::EncodeCommand(1, fw::mit::TorqueCommand(t->tau[i](0)), profile);
+    fw::mit::Command<double> c;
+    fw::mit::DecodeCommand(cmd, 1, profile, &c);
+    const fw::CanFrame rep = fw::mit::EncodeReply(0, 1, t->q[i](0), t->dq[i](0), c.t_ff_Nm, profile);
+    fw::mit::Reply<double> r;
+    fw::mit::DecodeReply(rep, 0, profile, &r);
+    return r.p_rad + r.v_rad_s + r.t_Nm;
+  }
+};
+
 // The measured loop. noipa: compiled on its own, so the kernel's parameters
 // are runtime data (no constant propagation from the call site).
 template <typename Kernel>
@@ -299,6 +317,7 @@ constexpr KernelInfo kKernels[] = {
     {"law_float", "PendubotAgatLaw<float>::Compute (Theorem 1)", "<= 600"},
     {"chain_forward_dynamics_n4", "ChainModel<double, 4>::Acceleration (extra)", "-"},
     {"chain_law_n4_l2", "ChainAgatLaw<double, 4, 2>::Compute, passive {2, 3} (extra)", "-"},
+    {"frame_codec", "MIT/AK command encode + decode and reply encode + decode (one drive, one period)", "-"},
     {"baseline", "harness overhead: load one table entry, accumulate", "-"},
 };
 
@@ -332,6 +351,9 @@ Stats RunKernel(const std::string& name, const Tables& t, long iterations, int r
     ChainLawKernel k{&t.chain, {}, &out};
     k.law.Init(BenchChainParams(), kChainPassive, BenchChainGains());
     return Measure(k, iterations, repeats);
+  }
+  if (name == "frame_codec") {
+    return Measure(FrameCodecKernel{&t.pd, fw::DriveProfile<double>::Ak80_6()}, iterations, repeats);
   }
   return Measure(BaselineKernel{&t.pd}, iterations, repeats);
 }

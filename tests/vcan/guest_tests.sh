@@ -1,0 +1,205 @@
+#!/bin/sh
+# The vcan test group (issue #4), run where vcan0 exists: inside the QEMU VM
+# (tests/vcan/run_vcan_tests.sh boots it) or natively. POSIX sh + busybox.
+#
+# Needs on PATH: agat-plant, agat-fw, agat-sim, test_socketcan, candump,
+# cansend, cangen. Scenario files in $AGAT_SCENARIOS (default /scenarios).
+# Writes every artefact under $AGAT_VM_OUT (default /out), one folder per
+# test, and results.txt with one line "<test> PASS|FAIL <detail>" per test.
+# Exit status: 0 if every test passed, 1 otherwise. Host-side checks
+# (python-can decoding) run afterwards on the host, on these artefacts.
+set -u
+OUT=${AGAT_VM_OUT:-/out}
+SC=${AGAT_SCENARIOS:-/scenarios}
+STAB=$SC/seed-fig3-stabilise-bare.yaml
+mkdir -p "$OUT"
+: > "$OUT/results.txt"
+failures=0
+
+result() {  # name PASS|FAIL detail
+  echo "AGAT-TEST $1: $2 - $3"
+  echo "$1 $2 $3" >> "$OUT/results.txt"
+  [ "$2" = PASS ] || failures=$((failures + 1))
+}
+now_s() { cut -d' ' -f1 /proc/uptime; }
+# Waits (up to 10 s) until file $1 contains the text $2.
+wait_for() {
+  i=0
+  while ! grep -q "$2" "$1" 2>/dev/null; do
+    i=$((i + 1))
+    [ $i -gt 100 ] && return 1
+    sleep 0.1
+  done
+  return 0
+}
+# A value from a flat JSON object: json_get FILE KEY
+json_get() { sed -n "s/.*\"$2\": \{0,1\}\"\{0,1\}\([^,\"}]*\).*/\1/p" "$1"; }
+# Starts agat-plant in the background; waits until it listens.
+start_plant() {  # dir args...
+  d=$1; shift
+  mkdir -p "$d"
+  agat-plant --can vcan0 "$@" 2> "$d/plant.stderr" &
+  PLANT_PID=$!
+  wait_for "$d/plant.stderr" "drive timeout" || { echo "agat-plant did not start:"; cat "$d/plant.stderr"; }
+}
+# |wrapped q2ref - q2_meas| of the last running row of a firmware log.
+final_abs_e() {
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+           $col["k"] >= 0 { e = $col["q2ref"] - $col["q2_meas"] }
+           END { pi = 3.141592653589793; while (e > pi) e -= 2 * pi; while (e < -pi) e += 2 * pi;
+                 if (e < 0) e = -e; printf "%.6f\n", e }' "$1"
+}
+
+echo "== vcan test group: $(uname -r), $(nproc) CPUs"
+ip link add dev vcan1 type vcan 2>/dev/null || true  # left down on purpose (test_socketcan)
+
+# ---- 1. the SocketCAN port against the kernel ----
+d=$OUT/socketcan; mkdir -p "$d"
+if test_socketcan > "$d/catch.txt" 2>&1; then
+  result socketcan_port PASS "$(tail -1 "$d/catch.txt")"
+else
+  cat "$d/catch.txt"
+  result socketcan_port FAIL "see socketcan/catch.txt"
+fi
+
+# ---- 2. lockstep over vcan0 == the in-process SIL, byte for byte ----
+d=$OUT/lockstep; mkdir -p "$d"
+t0=$(now_s)
+start_plant "$d" --config "$STAB" --lockstep --log "$d/plant" --idle-exit-s 10
+agat-fw --can vcan0 --config "$STAB" --lockstep --log "$d/fw" > "$d/fw.stdout" 2> "$d/fw.stderr"
+fw_rc=$?
+wait $PLANT_PID; plant_rc=$?
+t1=$(now_s)
+agat-sim join "$STAB" --plant-log "$d/plant/plant_log.csv" --fw-log "$d/fw/fw_log.csv" --out "$d/joined" --quiet \
+  2> "$d/join.stderr"
+join_rc=$?
+agat-sim run "$STAB" --transport inproc --out "$d/inproc" --quiet 2> "$d/inproc.stderr"
+inproc_rc=$?
+rows=$(wc -l < "$d/joined/trajectory.csv" 2>/dev/null || echo 0)
+if [ $fw_rc -eq 0 ] && [ $plant_rc -eq 0 ] && [ $join_rc -eq 0 ] && [ $inproc_rc -eq 0 ] &&
+   cmp "$d/joined/trajectory.csv" "$d/inproc/trajectory.csv"; then
+  result lockstep_identical PASS "$rows lines identical to agat-sim run --transport inproc, $(awk "BEGIN{print $t1-$t0}") s"
+else
+  cat "$d/fw.stderr" "$d/plant.stderr" "$d/join.stderr" "$d/inproc.stderr" 2>/dev/null | tail -20
+  result lockstep_identical FAIL "fw $fw_rc, plant $plant_rc, join $join_rc, inproc $inproc_rc, or the files differ"
+fi
+
+# ---- 3. real time, 10 s at 1 kHz, recorded by candump ----
+realtime_run() {  # dir [extra description]
+  d=$1
+  mkdir -p "$d"
+  candump -L vcan0,000:7FF,001:7FF,002:7FF > "$d/candump.log" &
+  dump_pid=$!
+  start_plant "$d" --config "$STAB" --log "$d/plant" --idle-exit-s 2
+  agat-fw --can vcan0 --config "$STAB" --duration-s 10 --log "$d/fw" > "$d/fw_stats.json" 2> "$d/fw.stderr"
+  RT_RC=$?
+  wait $PLANT_PID
+  sleep 0.2
+  kill $dump_pid 2>/dev/null; wait $dump_pid 2>/dev/null
+  cat "$d/fw.stderr"
+}
+realtime_run "$OUT/realtime"
+d=$OUT/realtime
+e=$(final_abs_e "$d/fw/fw_log.csv")
+state=$(json_get "$d/fw_stats.json" node_state)
+p50=$(json_get "$d/fw_stats.json" late_us_p50); p99=$(json_get "$d/fw_stats.json" late_us_p99)
+mx=$(json_get "$d/fw_stats.json" late_us_max); ovr=$(json_get "$d/fw_stats.json" overruns)
+cyc=$(json_get "$d/fw_stats.json" cycles); allocs=$(json_get "$d/fw_stats.json" loop_allocations)
+echo "realtime: final |e| $e rad; lateness p50 $p50 us, p99 $p99 us, max $mx us; overruns $ovr of $cyc cycles"
+if [ $RT_RC -eq 0 ] && [ "$state" = done ] && [ "$allocs" = 0 ] && awk "BEGIN{exit !($e < 0.01)}"; then
+  result realtime_10s PASS "final |e| $e rad, lateness p50/p99/max $p50/$p99/$mx us, overruns $ovr of $cyc, 0 allocations"
+else
+  result realtime_10s FAIL "rc $RT_RC, state $state, final |e| $e, allocations $allocs"
+fi
+
+# ---- 4. the same under a cangen flood of a foreign ID ----
+# Full rate: cangen -g 0, as fast as the machine sends (vcan has no bit rate;
+# in the VM that is about 4,600 frames/s, half of what a 1 Mbit/s bus could
+# carry at most). The firmware must keep running and tracking, with no more
+# overruns than the unloaded run plus 0.5 % of the cycles (the VM's noise).
+softnet_drops() {  # the kernel's backlog drops, summed over CPUs (column 2, hex)
+  sum=0
+  while read -r _ dropped _; do sum=$((sum + 0x$dropped)); done < /proc/net/softnet_stat
+  echo $sum
+}
+tx_packets() { cat /sys/class/net/vcan0/statistics/tx_packets; }
+flood_run() {  # dir gap_ms
+  cangen vcan0 -g "$2" -I 123 -L 8 -D i -p 1 > /dev/null 2>&1 &
+  gen_pid=$!
+  drops0=$(softnet_drops)
+  tx0=$(tx_packets)
+  ft0=$(now_s)
+  realtime_run "$1"
+  ft1=$(now_s)
+  kill $gen_pid 2>/dev/null; wait $gen_pid 2>/dev/null
+  # vcan0's transmit count, less our own frames (4 per cycle + arming), is the flood.
+  ours=$(awk -F, 'NR > 1 && $NF != "" { n++ } END { print 4 * n }' "$1/fw/fw_log.csv")
+  FLOOD_FRAMES=$(( $(tx_packets) - tx0 - ours ))
+  FLOOD_RATE=$(awk "BEGIN{printf \"%.0f\", $FLOOD_FRAMES / ($ft1 - $ft0)}")
+  KERNEL_DROPS=$(( $(softnet_drops) - drops0 ))
+}
+flood_check() {  # name dir
+  d=$2
+  e2=$(final_abs_e "$d/fw/fw_log.csv")
+  state2=$(json_get "$d/fw_stats.json" node_state); code2=$(json_get "$d/fw_stats.json" node_code_name)
+  ovr2=$(json_get "$d/fw_stats.json" overruns); p992=$(json_get "$d/fw_stats.json" late_us_p99)
+  mx2=$(json_get "$d/fw_stats.json" late_us_max); foreign=$(json_get "$d/fw_stats.json" rx_foreign_id)
+  # Allowed: the unloaded run's overruns plus 0.5 % of the cycles (the VM's own noise).
+  allowed=$(awk "BEGIN{print int($ovr + 0.005 * $cyc + 1)}")
+  echo "$1: $FLOOD_FRAMES foreign frames ($FLOOD_RATE/s) on vcan0; kernel backlog drops $KERNEL_DROPS; firmware $state2 ($code2); overruns $ovr2 (unloaded $ovr, allowed $allowed); p99 $p992 us; max $mx2 us"
+  if [ $RT_RC -eq 0 ] && [ "$state2" = done ] && [ "$FLOOD_RATE" -gt 1000 ] && [ "$foreign" = 0 ] &&
+     [ "$ovr2" -le "$allowed" ] && awk "BEGIN{exit !($e2 < 0.01)}"; then
+    result "$1" PASS "$FLOOD_RATE foreign frames/s, none reached the firmware; overruns $ovr2 (unloaded $ovr); lateness p99 $p992 us (unloaded $p99), max $mx2 us"
+  else
+    result "$1" FAIL "rc $RT_RC, firmware $state2 ($code2), $FLOOD_RATE frames/s, foreign seen $foreign, overruns $ovr2 (allowed $allowed), |e| $e2"
+  fi
+}
+flood_run "$OUT/flood" 0
+flood_check cangen_flood "$OUT/flood"
+
+# ---- 5. cansend of enter motor mode gets an AK drive's reply ----
+d=$OUT/enter_reply; mkdir -p "$d"
+start_plant "$d" --config "$STAB" --idle-exit-s 2
+candump -L -n 1 vcan0,000:7FF > "$d/reply.log" &
+dump_pid=$!
+sleep 0.2
+cansend vcan0 001#FFFFFFFFFFFFFFFC
+sleep 0.3
+cansend vcan0 001#FFFFFFFFFFFFFFFD
+wait $dump_pid
+wait $PLANT_PID
+if grep -q "motor 1: enter motor mode" "$d/plant.stderr" && [ -s "$d/reply.log" ]; then
+  result enter_reply_recorded PASS "$(cat "$d/reply.log") (decoded on the host)"
+else
+  cat "$d/plant.stderr"
+  result enter_reply_recorded FAIL "no reply recorded"
+fi
+
+# ---- 6. SIGKILL the firmware: the plant's drive timeout zeroes the torque ----
+d=$OUT/sigkill; mkdir -p "$d"
+start_plant "$d" --config "$STAB" --log "$d/plant" --drive-timeout-ms 50 --idle-exit-s 1
+agat-fw --can vcan0 --config "$STAB" --duration-s 10 > /dev/null 2> "$d/fw.stderr" &
+fw_pid=$!
+sleep 3
+kill -9 $fw_pid
+wait $fw_pid 2>/dev/null
+wait $PLANT_PID
+ev=$(grep "motor 1: command timeout" "$d/plant/events.log" | head -1)
+age=$(echo "$ev" | sed -n 's/.*last command \([0-9.]*\) s ago.*/\1/p')
+# In the plant log: torque on motor 1 before, and none from the timeout on.
+check=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+  { to = int($col["timed_out_mask"]) % 2 }
+  !to && !seen && ($col["tau1"] > 0.01 || $col["tau1"] < -0.01) { before++ }
+  to { seen = 1 }
+  seen && ($col["tau1"] != 0) { after++ }
+  END { printf "%d %d %d\n", before, seen, after }' "$d/plant/plant_log.csv")
+set -- $check
+echo "sigkill: $ev; rows with torque before: $1; timeout seen: $2; rows with torque after: $3"
+if [ -n "$age" ] && awk "BEGIN{exit !($age <= 0.060)}" && [ "$1" -gt 100 ] && [ "$2" = 1 ] && [ "$3" = 0 ]; then
+  result sigkill_drive_timeout PASS "torque zero $age s after the last command (timeout 0.050 s), and zero after"
+else
+  result sigkill_drive_timeout FAIL "event '$ev', before $1, seen $2, after $3"
+fi
+
+echo "== vcan test group: $failures failed"
+[ $failures -eq 0 ]

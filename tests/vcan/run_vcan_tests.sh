@@ -1,0 +1,130 @@
+#!/usr/bin/env bash
+# The vcan test group (ctest: vcan_sil, label vcan): SIL over vcan0 with the
+# real kernel's SocketCAN, then host-side checks with python-can.
+#
+# usage: tests/vcan/run_vcan_tests.sh --build-dir DIR [--out DIR] [--mode auto|native|vm] [--timeout S]
+#
+#   --build-dir DIR  the CMake build folder holding agat-fw, agat-plant,
+#                    agat-sim and test_socketcan
+#   --out DIR        artefacts (default DIR/vcan-out): per test, logs, candump
+#                    recordings, results.txt
+#   --mode M         native: this kernel has vcan (vcan0 exists or can be
+#                    created); vm: boot Debian's stock kernel in QEMU with a
+#                    busybox initramfs (tests/vcan/vm/); auto (default):
+#                    native when possible, else vm
+#   --timeout S      VM wall-clock limit (default 1500)
+#   --smp N          VM CPUs (default 1: with 2 vCPUs on this 2-core host the
+#                    emulator's own threads compete with them and the guest's
+#                    timer wake-ups suffer; see docs/can.md)
+#
+# Exit status 0 only when every test of the group ran and passed: a group
+# that did not run (no VM, a crash, a missing result line) is a failure.
+set -euo pipefail
+
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/../.." && pwd)
+build=""; out=""; mode=auto; timeout=1500; smp=1
+die() { echo "run_vcan_tests.sh: error: $*" >&2; exit 1; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) sed -n '2,/^set -euo/{/^set -euo/d;s/^# \{0,1\}//;p}' "$0"; exit 0 ;;
+    --build-dir) build=$2; shift ;;
+    --out) out=$2; shift ;;
+    --mode) mode=$2; shift ;;
+    --timeout) timeout=$2; shift ;;
+    --smp) smp=$2; shift ;;
+    *) die "unknown argument '$1' (see --help)" ;;
+  esac
+  shift
+done
+[ -n "$build" ] || die "--build-dir is required"
+build=$(cd "$build" && pwd)
+out=${out:-$build/vcan-out}
+bins=("$build/firmware/linux/agat-fw" "$build/sim/agat-plant" "$build/sim/agat-sim" "$build/tests/test_socketcan")
+for b in "${bins[@]}"; do [ -x "$b" ] || die "$b: not built (build the release preset first)"; done
+PY=/usr/bin/python3  # Debian's interpreter: python3-can is installed for it
+"$PY" -c "import can" 2>/dev/null || die "python3-can is missing for $PY (toolchains/install-deps.sh installs it)"
+
+native_ok() {
+  [ -e /sys/class/net/vcan0 ] && return 0
+  ip link add dev vcan0 type vcan 2>/dev/null && ip link set up vcan0 2>/dev/null
+}
+case "$mode" in
+  auto) if native_ok; then mode=native; else mode=vm; fi ;;
+  native) native_ok || die "--mode native: this kernel cannot create vcan0" ;;
+  vm) ;;
+  *) die "--mode must be auto, native or vm" ;;
+esac
+
+rm -rf "$out"
+mkdir -p "$out"
+t0=$(date +%s)
+set +e
+if [ "$mode" = native ]; then
+  echo "== vcan tests: native ($(uname -r))"
+  ip link set up vcan0
+  PATH="$(dirname "${bins[0]}"):$(dirname "${bins[1]}"):$(dirname "${bins[3]}"):$PATH" \
+    AGAT_VM_OUT="$out" AGAT_SCENARIOS="$root/sim/scenarios" sh "$here/guest_tests.sh"
+  guest_rc=$?
+else
+  echo "== vcan tests: in a QEMU VM (this kernel has no SocketCAN)"
+  cache=$root/build/vcan-vm/cache
+  "$here/vm/fetch.sh" "$cache" || die "fetching the VM's kernel and tools failed"
+  initrd=$build/vcan-initrd.gz
+  args=()
+  for b in "${bins[@]}"; do args+=(--bin "$b"); done
+  "$here/vm/make-initramfs.sh" --cache "$cache" --out "$initrd" --guest-script "$here/guest_tests.sh" \
+    "${args[@]}" --file "$root/sim/scenarios:/scenarios" || die "building the initramfs failed"
+  "$here/vm/run-vm.sh" --cache "$cache" --initrd "$initrd" --out-dir "$out" --timeout "$timeout" --smp "$smp" --mem 1024
+  guest_rc=$?
+fi
+set -e
+echo "== the group ran for $(( $(date +%s) - t0 )) s; guest exit status $guest_rc"
+
+# ---- host-side checks on the artefacts ----
+host_fail=0
+host_result() {  # name PASS|FAIL detail
+  echo "AGAT-TEST $1: $2 - $3"
+  echo "$1 $2 $3" >> "$out/results.txt"
+  [ "$2" = PASS ] || host_fail=1
+}
+if [ -f "$out/realtime/candump.log" ] && [ -f "$out/realtime/fw/fw_log.csv" ]; then
+  if msg=$("$PY" "$here/check_candump.py" commands --dump "$out/realtime/candump.log" \
+             --fw-log "$out/realtime/fw/fw_log.csv" 2>&1); then
+    host_result python_can_commands PASS "$(echo "$msg" | tail -1)"
+  else
+    echo "$msg"; host_result python_can_commands FAIL "$(echo "$msg" | tail -1)"
+  fi
+else
+  host_result python_can_commands FAIL "no candump recording of the real-time run"
+fi
+if [ -f "$out/enter_reply/reply.log" ]; then
+  if msg=$("$PY" "$here/check_candump.py" enter-reply --dump "$out/enter_reply/reply.log" --q 0 --dq -1 \
+             --motor 1 2>&1); then
+    host_result python_can_enter_reply PASS "$(echo "$msg" | head -1)"
+  else
+    echo "$msg"; host_result python_can_enter_reply FAIL "$(echo "$msg" | tail -1)"
+  fi
+else
+  host_result python_can_enter_reply FAIL "no recording of the reply"
+fi
+
+# ---- every test must have reported ----
+expected="socketcan_port lockstep_identical realtime_10s cangen_flood enter_reply_recorded sigkill_drive_timeout
+python_can_commands python_can_enter_reply"
+missing=0
+echo "== vcan group results ($mode):"
+for t in $expected; do
+  line=$(grep "^$t " "$out/results.txt" 2>/dev/null | head -1 || true)
+  if [ -z "$line" ]; then
+    echo "  $t: DID NOT RUN"
+    missing=1
+  else
+    echo "  $line"
+  fi
+done
+if [ $missing -ne 0 ] || [ $guest_rc -ne 0 ] || [ $host_fail -ne 0 ] || grep -q " FAIL " "$out/results.txt"; then
+  echo "== vcan group: FAILED"
+  exit 1
+fi
+echo "== vcan group: all $(echo $expected | wc -w) tests passed ($mode)"

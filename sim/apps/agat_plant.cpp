@@ -18,8 +18,14 @@
 // (one row per period) and events.log, committed to DIR when it stops.
 #include <CLI/CLI.hpp>
 
+#include <pthread.h>
+#include <sched.h>
 #include <signal.h>
+#include <sys/mman.h>
 #include <time.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <atomic>
 #include <cmath>
@@ -52,6 +58,7 @@ struct Options {
   double drive_timeout_ms = 50.0;
   double idle_exit_s = 5.0;
   double max_s = 0.0;
+  int priority = 70;  // real time: SCHED_FIFO below agat-fw's default 80
 };
 
 std::string JoinColumns(const std::vector<std::string>& c) {
@@ -105,6 +112,18 @@ int Run(const Options& o) {
     }
   };
 
+  if (!o.lockstep) {
+    // The plant stands in for hardware: other processes must not starve it.
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+      std::fprintf(stderr, "agat-plant: warning: mlockall failed (%s)\n", std::strerror(errno));
+    }
+    sched_param sp{};
+    sp.sched_priority = o.priority;
+    if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0) {
+      std::fprintf(stderr, "agat-plant: warning: SCHED_FIFO priority %d not permitted: normal priority\n",
+                   o.priority);
+    }
+  }
   std::fprintf(stderr, "agat-plant: %s on %s, %d drives (motor ids 1..%d), %s, drive timeout %g ms\n",
                s.name.c_str(), o.can.c_str(), n, n, o.lockstep ? "lockstep" : "real time", o.drive_timeout_ms);
   const unsigned all = (1U << n) - 1U;
@@ -194,6 +213,8 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--max-s", o.max_s, "stop after this long in any case (0 = no limit)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--priority", o.priority, "real time: SCHED_FIFO priority of the plant's loop")
+      ->check(CLI::Range(1, 99));
   CLI11_PARSE(app, argc, argv);
   struct sigaction sa {};
   sa.sa_handler = OnSignal;

@@ -1,6 +1,5 @@
-# Hardware abstraction layer: the CAN port and clock interfaces and their
-# backends. Built so far: the in-process bus. SocketCAN and STM32F4 come with
-# the rest of issue #4.
+# Hardware abstraction layer: the CAN port, clock and periodic-timer
+# interfaces and their backends: the in-process bus, SocketCAN, POSIX timing.
 add_library(agat_hal INTERFACE)
 target_include_directories(agat_hal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(agat_hal INTERFACE agat_core)
@@ -18,3 +17,9 @@ add_library(agat_hal_socketcan STATIC socketcan/socketcan_port.cpp)
 target_include_directories(agat_hal_socketcan PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/socketcan)
 target_link_libraries(agat_hal_socketcan PUBLIC agat_hal)
 target_compile_options(agat_hal_socketcan PRIVATE ${AGAT_FIRMWARE_WARNINGS} -fno-exceptions)
+
+# POSIX clock and periodic timer (Linux firmware, agat-plant).
+add_library(agat_hal_posix STATIC posix/posix_timer.cpp)
+target_include_directories(agat_hal_posix PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/posix)
+target_link_libraries(agat_hal_posix PUBLIC agat_hal)
+target_compile_options(agat_hal_posix PRIVATE ${AGAT_FIRMWARE_WARNINGS} -fno-exceptions)

@@ -22,5 +22,5 @@ target_compile_definitions(agat-sim PRIVATE
     AGAT_SOURCE_SCENARIOS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenarios")
 
 add_executable(agat-plant apps/agat_plant.cpp)
-target_link_libraries(agat-plant PRIVATE agat_sim agat_hal_socketcan CLI11::CLI11)
+target_link_libraries(agat-plant PRIVATE agat_sim agat_hal_socketcan agat_hal_posix CLI11::CLI11)
 target_compile_options(agat-plant PRIVATE -Wall -Wextra -Werror)

@@ -3,8 +3,8 @@
 //
 //   agat-fw --can vcan0 --config SCENARIO.yaml [--lockstep] [--log DIR]
 //
-// Real time: a loop on CLOCK_MONOTONIC with clock_nanosleep(TIMER_ABSTIME)
-// at the scenario's rate; SCHED_FIFO and mlockall when permitted (a warning
+// Real time: a loop paced by hal::PosixPeriodicTimer (CLOCK_MONOTONIC,
+// clock_nanosleep(TIMER_ABSTIME)) at the scenario's rate; SCHED_FIFO and mlockall when permitted (a warning
 // when not). Each cycle: drain the received frames into the node, run one
 // node cycle, send its frames, push the cycle's record into a lock-free ring
 // that a second thread writes to DIR/fw_log.csv. Wake-up lateness is kept in
@@ -48,6 +48,7 @@
 #include "sim/outputs.hpp"
 #include "sim/scenario.hpp"
 #include "sim/sil.hpp"
+#include "posix_timer.hpp"
 #include "socketcan_port.hpp"
 #include "spsc_ring.hpp"
 
@@ -143,17 +144,7 @@ class LatenessHistogram {
   long max_us_ = 0;
 };
 
-std::uint64_t NowNs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::uint64_t>(ts.tv_sec) * 1000000000ULL + static_cast<std::uint64_t>(ts.tv_nsec);
-}
-timespec ToTimespec(std::uint64_t ns) {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(ns / 1000000000ULL);
-  ts.tv_nsec = static_cast<long>(ns % 1000000000ULL);
-  return ts;
-}
+std::uint64_t NowNs() { return hal::PosixMonotonicClock::NowNanos(); }
 
 std::string JoinColumns(const std::vector<std::string>& c) {
   std::string s;
@@ -250,23 +241,16 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
   node->Start();
   // ---- the control loop: no allocation from here ----
   t_counting = true;
-  std::uint64_t next_ns = NowNs();
+  hal::PosixPeriodicTimer timer;
+  timer.Start(static_cast<std::uint32_t>(period_ns / 1000U));
   while (true) {
     double late_us = 0.0;
     if (!o.lockstep) {
-      next_ns += period_ns;
-      const timespec ts = ToTimespec(next_ns);
-      while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-        if (g_signal != 0) break;
-      }
-      const std::uint64_t now = NowNs();
-      const long late = now > next_ns ? static_cast<long>((now - next_ns) / 1000U) : 0L;
-      late_us = static_cast<double>(late);
-      hist->Add(late);
-      if (now > next_ns + period_ns) {
-        ++st.overruns;
-        if (now > next_ns + 10 * period_ns) next_ns = now;  // far behind: re-anchor, do not burst
-      }
+      hal::TimerTick tick = timer.WaitNext();
+      while (tick.interrupted && g_signal == 0) tick = timer.WaitNext();  // a stray signal: keep the period
+      late_us = static_cast<double>(tick.late_us);
+      hist->Add(static_cast<long>(tick.late_us));
+      if (tick.overrun) ++st.overruns;
     }
     if (g_signal != 0 && !stop_forwarded) {
       node->RequestStop();

@@ -37,6 +37,7 @@
 #include "sim/outputs.hpp"
 #include "sim/plant_node.hpp"
 #include "sim/scenario.hpp"
+#include "posix_timer.hpp"
 #include "socketcan_port.hpp"
 
 namespace {
@@ -44,11 +45,7 @@ namespace {
 std::atomic<bool> g_stop{false};
 void OnSignal(int) { g_stop.store(true); }
 
-double MonotonicSeconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
+double MonotonicSeconds() { return 1e-9 * static_cast<double>(hal::PosixMonotonicClock::NowNanos()); }
 
 struct Options {
   std::string can;
@@ -133,8 +130,8 @@ int Run(const Options& o) {
   double last_frame_s = MonotonicSeconds();
   bool started = false;  // real time: a frame has arrived, the plant runs
   const double period_s = 1.0 / s.rate_hz;
-  timespec next{};
-  clock_gettime(CLOCK_MONOTONIC, &next);
+  hal::PosixPeriodicTimer timer;
+  timer.Start(static_cast<std::uint32_t>(std::llround(period_s * 1e6)));
   std::string stop = "signal";
 
   while (!g_stop.load()) {
@@ -154,12 +151,7 @@ int Run(const Options& o) {
     if (o.lockstep) {
       if (!port.WaitReadable(100000)) continue;
     } else {
-      next.tv_nsec += static_cast<long>(std::llround(period_s * 1e9));
-      while (next.tv_nsec >= 1000000000L) {
-        next.tv_nsec -= 1000000000L;
-        ++next.tv_sec;
-      }
-      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+      timer.WaitNext();
     }
     const double now_s = MonotonicSeconds() - t0;
     replies.clear();

@@ -91,7 +91,9 @@ int RunCommand(const std::string& scenario_path, const std::string& out_dir, boo
   WriteText(stage.File("summary.json"), sim::SummaryJson(s, r));
   std::vector<std::string> pngs;
   if (plot) {
-    const std::string title = s.name + (s.supervisor ? "" : " (bare law)");
+    std::string title = s.name + (s.supervisor ? "" : " (bare law)");
+    if (r.transport == "inproc") title += ", SIL on the in-process CAN bus";
+    if (r.transport == "joined-logs") title += ", SIL over SocketCAN";
     const std::vector<std::pair<std::string, std::string>> vars{
         {"csv", stage.File("trajectory.csv")}, {"outdir", stage.path()}, {"title", title}};
     sim::RunGnuplot(s.pendubot_format ? "panels.gp" : "panels_nlink.gp", vars);

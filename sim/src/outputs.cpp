@@ -114,7 +114,11 @@ std::string SummaryJson(const Scenario& s, const RunResult& r) {
   j += "},\n  \"supervisor\": ";
   j += s.supervisor ? "true" : "false";
   j += ",\n  \"sensing\": ";
-  j += s.sensing.kind == SensingKind::kIdeal ? "\"ideal\"" : "\"drive\"";
+  if (r.transport != "direct") {
+    j += "\"the drives' replies (AK80-6 wire)\"";  // over a bus the firmware sees only what the frames carry
+  } else {
+    j += s.sensing.kind == SensingKind::kIdeal ? "\"ideal\"" : "\"drive\"";
+  }
   j += ",\n  \"transport\": " + JsonString(r.transport);
   j += ",\n  \"stop_reason\": " + JsonString(r.stop_reason);
   j += ",\n  \"final_state\": " + JsonString(r.final_state);

@@ -94,10 +94,10 @@ def check_commands(args):
     step = (T_MAX - T_MIN) / 4095
     print(f"dump: {len(msgs)} frames, {len(cmds)} torque commands to motor 1, special frames to motor 1: "
           f"{[hex(s) for s in specials]}; firmware log: {len(logged)} cycles that sent torque")
-    if 0xFC not in specials or 0xFD not in specials:
-        sys.exit("the dump lacks the enter (FC) or exit (FD) motor-mode frame to motor 1")
-    if len(cmds) != len(logged):
-        sys.exit(f"{len(cmds)} commands in the dump, {len(logged)} in the firmware log")
+    if len(cmds) != len(logged) or 0xFC not in specials or 0xFD not in specials:
+        sys.exit(f"{len(cmds)} torque commands in the dump, {len(logged)} in the firmware log; enter (FC) "
+                 f"{'seen' if 0xFC in specials else 'missing'}, exit (FD) {'seen' if 0xFD in specials else 'missing'}"
+                 " (a recorder that lost frames, or a firmware that did not send what it logged)")
     worst = 0.0
     for i, (m, want) in enumerate(zip(cmds, logged)):
         c = decode_command(m.data)

@@ -51,6 +51,10 @@ final_abs_e() {
 }
 
 echo "== vcan test group: $(uname -r), $(nproc) CPUs"
+# The recorder (candump) runs at normal priority next to two SCHED_FIFO
+# processes: give its socket room to buffer a whole run (40,000 frames).
+echo 67108864 > /proc/sys/net/core/rmem_max 2>/dev/null || true
+RCVBUF=67108864
 ip link add dev vcan1 type vcan 2>/dev/null || true  # left down on purpose (test_socketcan)
 
 # ---- 1. the SocketCAN port against the kernel ----
@@ -88,13 +92,20 @@ fi
 realtime_run() {  # dir [extra description]
   d=$1
   mkdir -p "$d"
-  candump -L vcan0,000:7FF,001:7FF,002:7FF > "$d/candump.log" &
+  candump -L -r $RCVBUF vcan0,000:7FF,001:7FF,002:7FF > "$d/candump.log" &
   dump_pid=$!
   start_plant "$d" --config "$STAB" --log "$d/plant" --idle-exit-s 2
   agat-fw --can vcan0 --config "$STAB" --duration-s 10 --log "$d/fw" > "$d/fw_stats.json" 2> "$d/fw.stderr"
   RT_RC=$?
   wait $PLANT_PID
-  sleep 0.2
+  # candump runs at normal priority and lags the run: let it drain its socket
+  # buffer (the file stops growing) before stopping it, at most 60 s.
+  prev=-1; i=0
+  while [ $i -lt 120 ]; do
+    size=$(wc -c < "$d/candump.log")
+    [ "$size" = "$prev" ] && break
+    prev=$size; i=$((i + 1)); sleep 0.5
+  done
   kill $dump_pid 2>/dev/null; wait $dump_pid 2>/dev/null
   cat "$d/fw.stderr"
 }
@@ -175,7 +186,29 @@ else
   result enter_reply_recorded FAIL "no reply recorded"
 fi
 
-# ---- 6. SIGKILL the firmware: the plant's drive timeout zeroes the torque ----
+# ---- 6. SIGTERM: the firmware disarms, flushes its log and exits 0 ----
+d=$OUT/sigterm; mkdir -p "$d"
+start_plant "$d" --config "$STAB" --log "$d/plant" --idle-exit-s 2
+agat-fw --can vcan0 --config "$STAB" --duration-s 10 --log "$d/fw" > "$d/fw_stats.json" 2> "$d/fw.stderr" &
+fw_pid=$!
+sleep 2
+kill -TERM $fw_pid
+wait $fw_pid; term_rc=$?
+wait $PLANT_PID
+sig=$(json_get "$d/fw_stats.json" signal); tstate=$(json_get "$d/fw_stats.json" node_state)
+exits=$(grep -c "exit motor mode" "$d/plant/events.log" 2>/dev/null || echo 0)
+last_row=$(tail -1 "$d/fw/fw_log.csv" | cut -d, -f4)
+log_rows=$(($(wc -l < "$d/fw/fw_log.csv") - 1))
+last_tau=$(tail -1 "$d/plant/plant_log.csv" | awk -F, '{ print ($8 == 0 && $9 == 0) ? "zero" : "nonzero" }')
+echo "sigterm: exit status $term_rc, signal $sig, node $tstate, fw_log rows $log_rows ending '$last_row', exit-motor-mode events $exits, plant torque $last_tau"
+if [ $term_rc -eq 0 ] && [ "$sig" = 15 ] && [ "$tstate" = done ] && [ "$exits" = 2 ] && [ "$last_row" = done ] &&
+   [ "$log_rows" -gt 1000 ] && [ "$last_tau" = zero ]; then
+  result sigterm_disarms PASS "exit 0 after $log_rows logged cycles; zero torque, then exit motor mode on both drives"
+else
+  result sigterm_disarms FAIL "exit $term_rc, signal $sig, node $tstate, last row '$last_row', exits $exits, torque $last_tau"
+fi
+
+# ---- 7. SIGKILL the firmware: the plant's drive timeout zeroes the torque ----
 d=$OUT/sigkill; mkdir -p "$d"
 start_plant "$d" --config "$STAB" --log "$d/plant" --drive-timeout-ms 50 --idle-exit-s 1
 agat-fw --can vcan0 --config "$STAB" --duration-s 10 > /dev/null 2> "$d/fw.stderr" &

@@ -37,6 +37,8 @@ add_test(NAME mit_codec_vs_python
 set_tests_properties(mit_codec_vs_python PROPERTIES LABELS unit)
 
 agat_unit_test(test_sil test_sil.cpp)
+agat_unit_test(test_supervisor test_supervisor.cpp)
+target_compile_definitions(test_supervisor PRIVATE AGAT_SOURCE_SCENARIOS_DIR="${PROJECT_SOURCE_DIR}/sim/scenarios")
 agat_unit_test(test_posix_timer test_posix_timer.cpp)
 target_link_libraries(test_posix_timer PRIVATE agat_hal_posix)
 

@@ -47,7 +47,8 @@ std::unique_ptr<Node> MakeNode(const sim::Scenario& s) {
   fw::ControlStep<double, 2, 1> control;
   REQUIRE(sim::InitControlStep<2, 1>(s, &control) == fw::ErrorCode::kOk);
   auto node = std::make_unique<Node>();
-  REQUIRE(node->Init(control, fw::MitDriveConfig<double, 2>{}, sim::NodeTimingOf(s)) == fw::ErrorCode::kOk);
+  REQUIRE(node->Init(control, fw::MitDriveConfig<double, 2>{}, sim::NodeTimingOf(s), sim::SupervisorConfigOf(s),
+                     s.supervisor) == fw::ErrorCode::kOk);
   return node;
 }
 
@@ -108,7 +109,7 @@ TEST_CASE("arming: enter motor mode on every drive, then run when both replied",
 TEST_CASE("arming times out when a drive never replies, then disarms", "[sil][node]") {
   const sim::Scenario s = Stabilise();
   auto node = MakeNode(s);
-  const auto timeout = sim::NodeTimingOf(s).arm_timeout_periods;
+  const auto timeout = sim::SupervisorConfigOf(s).arm_timeout_periods;
   node->Start();
   Node::Frames out{};
   REQUIRE(node->Cycle(&out) == 2);
@@ -122,7 +123,8 @@ TEST_CASE("arming times out when a drive never replies, then disarms", "[sil][no
   // cycles = the enter cycle plus the silent ones: the fault comes in the
   // timeout-th period after the enter frames.
   CHECK(cycles == timeout);
-  CHECK(node->code() == fw::ErrorCode::kArmTimeout);
+  CHECK(node->fault().code == fw::FaultCode::kArmTimeout);
+  CHECK(node->fault().joint == 1);  // motor 2, the silent one
   CHECK(n == 2);
   CHECK(TorqueOf(out[0]) == Approx(0.0).margin(0.003));  // zero torque first
   REQUIRE(node->Cycle(&out) == 2);
@@ -130,6 +132,10 @@ TEST_CASE("arming times out when a drive never replies, then disarms", "[sil][no
   CHECK(IsSpecial(out[1], fw::mit::Special::kExitMotorMode));
   CHECK(node->state() == fw::NodeState::kFault);
   CHECK(node->Cycle(&out) == 0);  // latched: nothing more is sent
+  node->Start();
+  CHECK(node->state() == fw::NodeState::kFault);  // no restart from a fault
+  CHECK(node->Clear());
+  CHECK(node->state() == fw::NodeState::kDisabled);  // clear returns to disabled, never to running
 }
 
 TEST_CASE("arming refuses a reply at an encoding limit", "[sil][node]") {
@@ -140,8 +146,8 @@ TEST_CASE("arming refuses a reply at an encoding limit", "[sil][node]") {
   node->Receive(ReplyFrom(1, 0.0, 30.0));  // beyond +22.5 rad/s: the velocity code saturates
   node->Receive(ReplyFrom(2, 0.0, 0.0));
   REQUIRE(node->Cycle(&out) == 2);
-  CHECK(node->code() == fw::ErrorCode::kArmFeedbackInvalid);
-  CHECK(node->state() == fw::NodeState::kDisarming);
+  CHECK(node->fault().code == fw::FaultCode::kArmStateInvalid);
+  CHECK(node->state() == fw::NodeState::kSafeStop);
 }
 
 TEST_CASE("frames that are not our drives' replies are counted and never used", "[sil][node]") {
@@ -169,8 +175,8 @@ TEST_CASE("frames that are not our drives' replies are counted and never used", 
     ++cycles;
     REQUIRE(cycles < 1000);
   }
-  CHECK(cycles == static_cast<int>(sim::NodeTimingOf(s).feedback_timeout_periods));
-  CHECK(node->code() == fw::ErrorCode::kFeedbackTimeout);
+  CHECK(cycles == static_cast<int>(sim::SupervisorConfigOf(s).feedback_timeout_periods));
+  CHECK(node->fault().code == fw::FaultCode::kFeedbackTimeout);
   const auto& c = node->drives().counters();
   CHECK(c.feedback == 2);
   CHECK(c.foreign_id == static_cast<std::uint32_t>(cycles));
@@ -179,7 +185,7 @@ TEST_CASE("frames that are not our drives' replies are counted and never used", 
   CHECK(node->drives().feedback(0).position_rad == Approx(0.0).margin(4e-4));  // never moved to 1.0
 }
 
-TEST_CASE("a stop request disarms: zero torque, exit motor mode, done", "[sil][node]") {
+TEST_CASE("a stop request at rest: zero torque, exit motor mode, disabled", "[sil][node]") {
   auto node = MakeNode(Stabilise());
   node->Start();
   Node::Frames out{};
@@ -192,8 +198,9 @@ TEST_CASE("a stop request disarms: zero torque, exit motor mode, done", "[sil][n
   CHECK(TorqueOf(out[0]) == Approx(0.0).margin(0.003));
   REQUIRE(node->Cycle(&out) == 2);
   CHECK(IsSpecial(out[0], fw::mit::Special::kExitMotorMode));
-  CHECK(node->state() == fw::NodeState::kDone);
-  CHECK(node->code() == fw::ErrorCode::kOk);
+  CHECK(node->state() == fw::NodeState::kDisabled);
+  CHECK(node->Finished());
+  CHECK(node->fault().code == fw::FaultCode::kNone);
 }
 
 TEST_CASE("the emulated AK80-6: modes, replies, set zero, its own timeout", "[sil][plant]") {

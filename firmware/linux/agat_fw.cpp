@@ -13,10 +13,11 @@
 // Lockstep: no sleeping; after sending, wait for a fresh reply from every
 // drive (agat-plant --lockstep steps its plant once per command cycle).
 //
-// SIGINT / SIGTERM: the node disarms (zero torque, exit motor mode), the log
-// is flushed, exit status 0. Exit status: 0 run completed and disarmed;
-// 1 bad arguments, scenario or CAN interface (nothing was sent); 3 the node
-// latched a fault (it disarmed first); 4 the control loop allocated.
+// SIGINT / SIGTERM: the node stops safely (safe stop: braking, zero torque,
+// exit motor mode), the log is flushed, exit status 0. Exit status: 0 run
+// completed and disarmed; 1 bad arguments, scenario or CAN interface
+// (nothing was sent); 3 the supervisor latched a fault (after its safe
+// stop); 4 the control loop allocated.
 //
 // Allocation check: operator new and the malloc family are counted while
 // the loop runs, on the loop's thread only (the log thread may allocate).
@@ -178,7 +179,7 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
   fw::NodeTiming<double> timing = sim::NodeTimingOf(s);
   if (o.duration_s > 0.0) timing.run_steps = std::llround(o.duration_s * s.rate_hz);
   auto node = std::make_unique<Node>();
-  code = node->Init(control, fw::MitDriveConfig<double, N>{}, timing);
+  code = node->Init(control, fw::MitDriveConfig<double, N>{}, timing, sim::SupervisorConfigOf(s), s.supervisor);
   if (code != fw::ErrorCode::kOk) {
     throw std::runtime_error(o.config + ": the firmware node refused the scenario: " + fw::ErrorName(code));
   }
@@ -238,6 +239,7 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
   LoopStats st;
   typename Node::Frames out{};
   bool stop_forwarded = false;
+  std::uint32_t tx_full_last = 0;
   node->Start();
   // ---- the control loop: no allocation from here ----
   t_counting = true;
@@ -257,6 +259,9 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
       stop_forwarded = true;
     }
     fw::CanFrame f;
+    fw::BusReport report;
+    report.overrun = late_us * 1000.0 > static_cast<double>(period_ns);
+    report.tx_full = tx_full_last;
     for (int guard = 0; guard < 256; ++guard) {  // bounded: at most 256 frames per cycle
       const hal::CanStatus r = port.Receive(&f);
       if (r == hal::CanStatus::kWouldBlock) break;
@@ -264,13 +269,20 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
         node->Receive(f);
       } else if (r == hal::CanStatus::kBusOff) {
         ++st.bus_off;
+        report.bus_off = true;
       } else {
         ++st.bus_errors;
+        ++report.bus_errors;
       }
     }
+    node->Report(report);
     const int n = node->Cycle(&out);
+    tx_full_last = 0;
     for (int i = 0; i < n; ++i) {
-      if (port.Send(out[static_cast<std::size_t>(i)]) != hal::CanStatus::kOk) ++st.tx_full;
+      if (port.Send(out[static_cast<std::size_t>(i)]) != hal::CanStatus::kOk) {
+        ++st.tx_full;
+        ++tx_full_last;
+      }
     }
     ++st.cycles;
     ring->Push(LogItem<N, L>{node->record(), late_us});
@@ -302,17 +314,20 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
   const long allocs = g_loop_allocs.load();
   const auto& rx = node->drives().counters();
   const auto& cc = port.counters();
-  char stats[1024];
+  char stats[1400];
   std::snprintf(stats, sizeof stats,
                 "{\"scenario\": \"%s\", \"mode\": \"%s\", \"rate_hz\": %g, \"cycles\": %llu, \"node_state\": "
-                "\"%s\", \"node_code\": %d, \"node_code_name\": \"%s\", \"signal\": %d, \"overruns\": %llu, "
+                "\"%s\", \"fault_code\": %d, \"fault_name\": \"%s\", \"fault_k\": %lld, \"fault_joint\": %d, "
+                "\"fault_value\": %.9g, \"fault_threshold\": %.9g, \"signal\": %d, \"overruns\": %llu, "
                 "\"late_us_p50\": %ld, \"late_us_p99\": %ld, \"late_us_max\": %ld, \"realtime_sched\": %s, "
                 "\"rx_feedback\": %u, \"rx_foreign_id\": %u, \"rx_wrong_length\": %u, \"rx_unknown_motor\": %u, "
                 "\"tx_full\": %llu, \"bus_errors\": %llu, \"bus_off\": %llu, \"error_frames\": %llu, "
                 "\"lockstep_timeouts\": %llu, \"log_dropped\": %llu, \"loop_allocations\": %ld}\n",
                 s.name.c_str(), o.lockstep ? "lockstep" : "realtime", s.rate_hz,
                 static_cast<unsigned long long>(st.cycles), fw::NodeStateName(node->state()),
-                static_cast<int>(node->code()), fw::ErrorName(node->code()), static_cast<int>(g_signal),
+                static_cast<int>(node->fault().code), fw::FaultName(node->fault().code),
+                static_cast<long long>(node->fault().k), node->fault().joint, node->fault().value,
+                node->fault().threshold, static_cast<int>(g_signal),
                 static_cast<unsigned long long>(st.overruns), hist->Percentile(0.50), hist->Percentile(0.99),
                 hist->max_us(), rt_ok ? "true" : "false", rx.feedback, rx.foreign_id, rx.wrong_length,
                 rx.unknown_motor, static_cast<unsigned long long>(st.tx_full),
@@ -326,7 +341,7 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
                "agat-fw: replies used %u; ignored: foreign id %u, wrong length %u, unknown motor %u; "
                "send failures %llu; log records dropped %llu; allocations in the loop %ld\n",
                fw::NodeStateName(node->state()), static_cast<unsigned long long>(st.cycles),
-               fw::ErrorName(node->code()), g_signal != 0 ? ", stopped by a signal" : "", hist->Percentile(0.50),
+               fw::FaultName(node->fault().code), g_signal != 0 ? ", stopped by a signal" : "", hist->Percentile(0.50),
                hist->Percentile(0.99), hist->max_us(), static_cast<unsigned long long>(st.overruns), rx.feedback,
                rx.foreign_id, rx.wrong_length, rx.unknown_motor, static_cast<unsigned long long>(st.tx_full),
                static_cast<unsigned long long>(ring->dropped()), allocs);

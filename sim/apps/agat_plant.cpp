@@ -56,6 +56,7 @@ struct Options {
   double idle_exit_s = 5.0;
   double max_s = 0.0;
   int priority = 70;  // real time: SCHED_FIFO below agat-fw's default 80
+  std::vector<std::string> faults;  // KEY=VALUE, applied to the replies
 };
 
 std::string JoinColumns(const std::vector<std::string>& c) {
@@ -71,6 +72,19 @@ int Run(const Options& o) {
   po.drive_timeout_s = o.drive_timeout_ms / 1000.0;
   std::unique_ptr<sim::PlantNode> plant = sim::PlantNode::Create(s, po);
   const int n = plant->links();
+  sim::FaultSpec spec = s.faults;
+  for (const auto& it : o.faults) {
+    const auto eq = it.find('=');
+    if (eq == std::string::npos || eq == 0) throw std::invalid_argument("--fault '" + it + "': expected KEY=VALUE");
+    spec.Set(it.substr(0, eq), it.substr(eq + 1));
+  }
+  if (spec.nan_at_s >= 0.0 || spec.bus_off_at_s >= 0.0 || spec.bus_errors > 0.0 || spec.overrun > 0.0) {
+    throw std::invalid_argument(
+        "faults nan_at_s, bus_off_at_s, bus_errors and overrun act inside the firmware: in-process only "
+        "(agat-sim run --transport inproc)");
+  }
+  sim::FaultInjector injector(spec);
+  std::vector<fw::CanFrame> delivered;
 
   std::vector<std::uint32_t> ids;
   for (int i = 1; i <= n; ++i) ids.push_back(static_cast<std::uint32_t>(i));
@@ -162,7 +176,9 @@ int Run(const Options& o) {
       started = true;
       plant->OnFrame(f, now_s, &replies);
     }
-    for (const fw::CanFrame& r : replies) {
+    delivered.clear();
+    injector.Replies(static_cast<double>(plant->steps()) / s.rate_hz, replies, &delivered);
+    for (const fw::CanFrame& r : delivered) {
       if (port.Send(r) != hal::CanStatus::kOk) ++tx_full;
     }
     if (!o.lockstep && started) plant->AdvancePeriod(now_s);
@@ -207,6 +223,10 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--priority", o.priority, "real time: SCHED_FIFO priority of the plant's loop")
       ->check(CLI::Range(1, 99));
+  app.add_option("--fault", o.faults,
+                 "inject a fault into the replies, KEY=VALUE, repeatable (drop, drop_burst, delay_periods, duplicate, "
+                 "reorder, corrupt, wrong_length, foreign_per_period, freeze_motor, bias_motor, bias_rad, noise_rad, "
+                 "from_s, until_s, seed); also the scenario's faults: section");
   CLI11_PARSE(app, argc, argv);
   struct sigaction sa {};
   sa.sa_handler = OnSignal;

@@ -55,7 +55,20 @@ struct RunSource {
   std::string transport = "direct";  // direct | inproc | join
   bool logs = false;                 // inproc: also write plant_log.csv and fw_log.csv
   std::string plant_log, fw_log;     // join
+  std::vector<std::string> faults;   // inproc: KEY=VALUE fault injection
 };
+
+std::vector<std::pair<std::string, std::string>> ParseFaults(const std::vector<std::string>& items) {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& it : items) {
+    const auto eq = it.find('=');
+    if (eq == std::string::npos || eq == 0) throw std::invalid_argument("--fault '" + it + "': expected KEY=VALUE");
+    out.emplace_back(it.substr(0, eq), it.substr(eq + 1));
+  }
+  sim::FaultSpec check;
+  for (const auto& kv : out) check.Set(kv.first, kv.second);  // names a bad key or value now
+  return out;
+}
 
 int RunCommand(const std::string& scenario_path, const std::string& out_dir, bool plot, bool quiet,
                const RunSource& src) {
@@ -74,6 +87,7 @@ int RunCommand(const std::string& scenario_path, const std::string& out_dir, boo
         r = sim::Run(s, &csv);
       } else if (src.transport == "inproc") {
         sim::InProcOptions o;
+        o.faults = ParseFaults(src.faults);
         if (src.logs) {
           o.plant_log_path = stage.File("plant_log.csv");
           o.fw_log_path = stage.File("fw_log.csv");
@@ -201,6 +215,9 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"direct", "inproc"}))
       ->default_str("direct");
   run->add_flag("--logs", src.logs, "with --transport inproc: also write plant_log.csv and fw_log.csv");
+  run->add_option("--fault", src.faults,
+                  "with --transport inproc: inject a fault, KEY=VALUE, repeatable (drop=0.01, freeze_motor=2, "
+                  "bias_motor=2, bias_rad=0.5, nan_at_s=1, bus_off_at_s=2, ...; see sim/fault_injection.hpp)");
 
   RunSource join_src;
   join_src.transport = "join";
@@ -233,6 +250,9 @@ int main(int argc, char** argv) {
   try {
     if (*run) {
       if (src.logs && src.transport != "inproc") throw std::invalid_argument("--logs needs --transport inproc");
+      if (!src.faults.empty() && src.transport != "inproc") {
+        throw std::invalid_argument("--fault needs --transport inproc");
+      }
       return RunCommand(scenario, out_dir, plot, quiet, src);
     }
     if (*join) return RunCommand(scenario, out_dir, plot, quiet, join_src);

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <fstream>
 #include <set>
+#include <utility>
+#include <vector>
 #include <sstream>
 
 namespace sim {
@@ -196,7 +198,7 @@ Scenario ParseScenario(const std::string& yaml_text, const std::string& origin) 
   const Field top(root, "", &origin);
   if (!root.IsMap()) throw ScenarioError(origin + ": expected a YAML mapping at the top level");
   top.ExpectMap({"name", "description", "plant", "initial", "reference", "gains", "loop",
-                 "duration_s", "limits", "sensing", "supervisor"});
+                 "duration_s", "limits", "sensing", "supervisor", "faults"});
   Scenario s;
   s.name = top.Required("name").String();
   if (s.name.empty()) top.Child("name").Fail("must not be empty");
@@ -317,7 +319,67 @@ Scenario ParseScenario(const std::string& yaml_text, const std::string& origin) 
       (sensing.IsScalar() ? sensing : sensing.Child("kind")).Fail("must be ideal or drive (got '" + kind + "')");
     }
   }
-  if (top.Has("supervisor")) s.supervisor = top.Child("supervisor").Bool();
+  if (top.Has("supervisor")) {
+    const Field sup = top.Child("supervisor");
+    if (sup.IsScalar()) {
+      s.supervisor = sup.Bool();
+    } else {
+      // supervisor: {enabled: true, <threshold>: value, ...} (docs/safety.md)
+      auto& c = s.supervisor_config;
+      const std::vector<std::pair<const char*, std::uint32_t*>> counts{
+          {"arm_timeout_periods", &c.arm_timeout_periods},
+          {"feedback_timeout_periods", &c.feedback_timeout_periods},
+          {"stale_periods", &c.stale_periods},
+          {"jump_fault_count", &c.jump_fault_count},
+          {"torque_fault_periods", &c.torque_fault_periods},
+          {"coupling_fault_periods", &c.coupling_fault_periods},
+          {"overrun_fault_periods", &c.overrun_fault_periods},
+          {"bus_error_fault_periods", &c.bus_error_fault_periods},
+          {"tx_full_fault_periods", &c.tx_full_fault_periods},
+          {"safestop_timeout_periods", &c.safestop_timeout_periods}};
+      const std::vector<std::pair<const char*, double*>> values{
+          {"stale_min_torque_Nm", &c.stale_min_torque_Nm},
+          {"jump_margin", &c.jump_margin},
+          {"travel_limit_rad", &c.travel_limit_rad},
+          {"coupling_warn_ratio", &c.coupling_warn_ratio},
+          {"ref_max_speed_rad_s", &c.ref_max_speed_rad_s},
+          {"ref_max_accel_rad_s2", &c.ref_max_accel_rad_s2},
+          {"safestop_kd_Nms", &c.safestop_kd_Nms},
+          {"safestop_max_torque_Nm", &c.safestop_max_torque_Nm},
+          {"safestop_done_speed_rad_s", &c.safestop_done_speed_rad_s}};
+      std::set<std::string> allowed{"enabled"};
+      for (const auto& kv : counts) allowed.insert(kv.first);
+      for (const auto& kv : values) allowed.insert(kv.first);
+      sup.ExpectMap(allowed);
+      if (sup.Has("enabled")) s.supervisor = sup.Child("enabled").Bool();
+      for (const auto& kv : counts) {
+        if (sup.Has(kv.first)) *kv.second = static_cast<std::uint32_t>(sup.Child(kv.first).Integer(1, 100000000));
+      }
+      for (const auto& kv : values) {
+        if (!sup.Has(kv.first)) continue;
+        const std::string key = kv.first;
+        // A travel limit may be .inf (off); the rest are finite.
+        *kv.second = key == "travel_limit_rad" ? sup.Child(key).Positive(true) : sup.Child(key).NonNegative();
+      }
+      if (c.jump_margin < 1.0) sup.Child("jump_margin").Fail("must be >= 1");
+    }
+  }
+
+  if (top.Has("faults")) {
+    const Field faults = top.Child("faults");
+    const auto& keys = FaultSpec::Keys();
+    faults.ExpectMap(std::set<std::string>(keys.begin(), keys.end()));
+    for (const auto& kv : faults.node()) {
+      const std::string key = kv.first.as<std::string>();
+      const Field v = faults.Child(key);
+      if (!v.IsScalar()) v.Fail("expected a number");
+      try {
+        s.faults.Set(key, v.node().Scalar());
+      } catch (const std::invalid_argument& e) {
+        v.Fail(e.what());
+      }
+    }
+  }
 
   // The firmware's own validation, as a last net (should never trigger after the above).
   for (int i = 0; i < n; ++i) {

@@ -20,14 +20,20 @@ fw::NodeTiming<double> NodeTimingOf(const Scenario& s) {
   fw::NodeTiming<double> t;
   t.rate_hz = s.rate_hz;
   t.run_steps = s.steps();
-  // Half a second to arm and 20 periods of feedback timeout, whatever the rate.
-  t.arm_timeout_periods = static_cast<std::uint32_t>(std::ceil(0.5 * s.rate_hz));
-  t.feedback_timeout_periods = 20;
   return t;
 }
 
+fw::SupervisorConfig<double> SupervisorConfigOf(const Scenario& s) {
+  fw::SupervisorConfig<double> c = s.supervisor_config;
+  const double v_max = fw::DriveProfile<double>::Ak80_6().velocity_rad_s.max;
+  c.dq_envelope_rad_s = std::fmin(s.dq1_limit_rad_s, 0.9 * v_max);
+  c.torque_limit_Nm = s.torque_limit_Nm;
+  return c;
+}
+
 std::vector<std::string> FwLogColumns(int links, const std::vector<int>& passive) {
-  std::vector<std::string> c{"cycle", "k", "t", "node_state", "node_code", "control_state", "control_code"};
+  std::vector<std::string> c{"cycle", "k", "t", "node_state", "fault_code", "limit_flags", "control_state",
+                             "control_code"};
   for (int i = 1; i <= links; ++i) c.push_back("q" + std::to_string(i) + "_meas");
   for (int i = 1; i <= links; ++i) c.push_back("dq" + std::to_string(i) + "_meas");
   for (int p : passive) c.push_back("q" + std::to_string(p + 1) + "ref");
@@ -104,13 +110,28 @@ RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& 
     throw std::runtime_error(std::string("the control step refused the scenario: ") + fw::ErrorName(code));
   }
   auto node = std::make_unique<fw::FirmwareNode<double, N, L>>();
-  code = node->Init(control, fw::MitDriveConfig<double, N>{}, NodeTimingOf(s));
+  code = node->Init(control, fw::MitDriveConfig<double, N>{}, NodeTimingOf(s), SupervisorConfigOf(s), s.supervisor);
   if (code != fw::ErrorCode::kOk) {
     throw std::runtime_error(std::string("the firmware node refused the scenario: ") + fw::ErrorName(code));
   }
   PlantNodeOptions po;
   po.lockstep = true;
   std::unique_ptr<PlantNode> plant = PlantNode::Create(s, po);
+  FaultSpec spec = s.faults;
+  for (const auto& kv : options.faults) spec.Set(kv.first, kv.second);
+  FaultInjector injector(spec);
+  struct NanContext {
+    const FaultInjector* injector;
+    double rate_hz;
+  } nan_ctx{&injector, s.rate_hz};
+  if (spec.nan_at_s >= 0.0) {
+    node->SetMeasureHook(
+        [](void* c, std::int64_t k, Eigen::Matrix<double, N, 1>* q, Eigen::Matrix<double, N, 1>*) {
+          const auto* ctx = static_cast<const NanContext*>(c);
+          if (ctx->injector->NanNow(static_cast<double>(k) / ctx->rate_hz)) (*q)(N - 1) = std::nan("");
+        },
+        &nan_ctx);
+  }
 
   hal::InProcBus bus;
   auto fw_port = std::make_unique<hal::InProcPort>();
@@ -134,12 +155,17 @@ RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& 
 
   node->Start();
   std::vector<fw::CanFrame> replies;
+  std::vector<fw::CanFrame> delivered;
   typename fw::FirmwareNode<double, N, L>::Frames out{};
-  const long max_cycles = s.steps() + 10 + static_cast<long>(std::ceil(0.5 * s.rate_hz));
+  const auto& sup = node->supervisor_config();
+  const long max_cycles = s.steps() + 10 + static_cast<long>(sup.arm_timeout_periods) +
+                          static_cast<long>(sup.safestop_timeout_periods);
   for (long cycle = 0; cycle < max_cycles && !node->Finished(); ++cycle) {
     bus.SetTimeMicros(static_cast<std::uint64_t>(std::llround(static_cast<double>(cycle) * 1e6 / s.rate_hz)));
     fw::CanFrame f;
     while (fw_port->Receive(&f) == hal::CanStatus::kOk) node->Receive(f);
+    const double t_plant = static_cast<double>(plant->steps()) / s.rate_hz;
+    node->Report(injector.Report(t_plant));
     const int n = node->Cycle(&out);
     const auto& rec = node->record();
     fw_log.Line(FwLogLine<N, L>(rec, 0.0));
@@ -147,8 +173,10 @@ RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& 
     // The plant answers within the same cycle (lockstep).
     replies.clear();
     while (plant_port->Receive(&f) == hal::CanStatus::kOk) plant->OnFrame(f, 0.0, &replies);
-    for (const fw::CanFrame& r : replies) plant_port->Send(r);
-    if (rec.k >= 0) {
+    delivered.clear();
+    injector.Replies(t_plant, replies, &delivered);
+    for (const fw::CanFrame& r : delivered) plant_port->Send(r);
+    if (rec.k >= 0 && rec.k <= s.steps()) {
       if (plant_steps.empty() || plant_steps.front().k != rec.k) {
         throw std::logic_error("in-process SIL: the plant did not step with the firmware");
       }
@@ -166,14 +194,18 @@ RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& 
   RunResult& r = traj.result();
   r.stop_reason = stop_reason;
   r.transport = "inproc";
-  if (node->state() == fw::NodeState::kFault) {
-    r.faults.push_back({static_cast<int>(node->code()), fw::ErrorName(node->code()), r.summary.last_t_s()});
-  }
-  if (next_row != s.steps() + 1 && stop_reason == "duration") {
+  const auto& fault = node->fault();
+  if (fault.code != fw::FaultCode::kNone) {
+    if (r.faults.empty()) {  // raised outside the steps (arming)
+      r.faults.push_back({static_cast<int>(fault.code), fw::FaultName(fault.code), 0.0});
+    }
+    r.stop_reason = std::string("fault ") + fw::FaultName(fault.code);
+  } else if (next_row != s.steps() + 1 && stop_reason == "duration") {
     throw std::runtime_error("in-process SIL: " + std::to_string(next_row) + " steps ran, expected " +
                              std::to_string(s.steps() + 1) + " (firmware node " +
-                             fw::NodeStateName(node->state()) + ", " + fw::ErrorName(node->code()) + ")");
+                             fw::NodeStateName(node->state()) + ")");
   }
+  r.final_state = fw::NodeStateName(node->state());
   return r;
 }
 
@@ -296,17 +328,16 @@ void TrajectoryAssembler::Add(const PlantStepRecord& p, const FwStepRecord& f) {
     max_abs_dq = std::fmax(max_abs_dq, std::fabs(p.dq_rad_s[a]));
     max_abs_demand = std::fmax(max_abs_demand, std::fabs(f.demand_Nm[i]));
   }
-  if (f.control_state != prev_state_) {
-    const auto c = static_cast<fw::ErrorCode>(f.control_code);
-    r_.faults.push_back({f.control_code, fw::ErrorName(c), t_s});
-    prev_state_ = f.control_state;
+  if (f.fault_code != 0 && !fault_seen_) {
+    r_.faults.push_back({f.fault_code, fw::FaultName(static_cast<fw::FaultCode>(f.fault_code)), t_s});
+    fault_seen_ = true;
   }
   if (f.torque_limited) ++r_.torque_limited_steps;
   r_.max_abs_demand_Nm = std::fmax(r_.max_abs_demand_Nm, max_abs_demand);
   r_.summary.Add(t_s, max_abs_e, max_abs_u, max_abs_dq);
-  if (sink_ != nullptr) sink_->Row(row_.data(), static_cast<int>(row_.size()), f.control_state.c_str());
+  if (sink_ != nullptr) sink_->Row(row_.data(), static_cast<int>(row_.size()), f.state.c_str());
   r_.steps = p.k;
-  r_.final_state = f.control_state;
+  r_.final_state = f.state;
 }
 
 RunResult RunInProc(const Scenario& s, RowSink* sink, const InProcOptions& options) {
@@ -341,6 +372,7 @@ RunResult JoinLogs(const Scenario& s, const std::string& plant_log, const std::s
       }
     }
     if (!found) {
+      if (!traj.result().faults.empty()) break;  // the supervisor stopped the run: the log ends there
       throw std::runtime_error(fw_log + ": ends after running step " + std::to_string(k - 1) + " of " +
                                std::to_string(steps) + " (the firmware stopped early?)");
     }
@@ -351,8 +383,8 @@ RunResult JoinLogs(const Scenario& s, const std::string& plant_log, const std::s
     FwStepRecord f;
     f.k = fw.Integer("k");
     f.t_s = fw.Number("t");
-    f.control_state = fw.Text("control_state");
-    f.control_code = static_cast<int>(fw.Integer("control_code"));
+    f.state = fw.Text("node_state");
+    f.fault_code = static_cast<int>(fw.Integer("fault_code"));
     for (std::size_t j = 0; j < s.passive.size(); ++j) {
       const std::string p = std::to_string(s.passive[j] + 1);
       f.ref_q_rad[j] = fw.Number("q" + p + "ref");

@@ -117,7 +117,7 @@ p50=$(json_get "$d/fw_stats.json" late_us_p50); p99=$(json_get "$d/fw_stats.json
 mx=$(json_get "$d/fw_stats.json" late_us_max); ovr=$(json_get "$d/fw_stats.json" overruns)
 cyc=$(json_get "$d/fw_stats.json" cycles); allocs=$(json_get "$d/fw_stats.json" loop_allocations)
 echo "realtime: final |e| $e rad; lateness p50 $p50 us, p99 $p99 us, max $mx us; overruns $ovr of $cyc cycles"
-if [ $RT_RC -eq 0 ] && [ "$state" = done ] && [ "$allocs" = 0 ] && awk "BEGIN{exit !($e < 0.01)}"; then
+if [ $RT_RC -eq 0 ] && [ "$state" = disabled ] && [ "$allocs" = 0 ] && awk "BEGIN{exit !($e < 0.01)}"; then
   result realtime_10s PASS "final |e| $e rad, lateness p50/p99/max $p50/$p99/$mx us, overruns $ovr of $cyc, 0 allocations"
 else
   result realtime_10s FAIL "rc $RT_RC, state $state, final |e| $e, allocations $allocs"
@@ -152,13 +152,13 @@ flood_run() {  # dir gap_ms
 flood_check() {  # name dir
   d=$2
   e2=$(final_abs_e "$d/fw/fw_log.csv")
-  state2=$(json_get "$d/fw_stats.json" node_state); code2=$(json_get "$d/fw_stats.json" node_code_name)
+  state2=$(json_get "$d/fw_stats.json" node_state); code2=$(json_get "$d/fw_stats.json" fault_name)
   ovr2=$(json_get "$d/fw_stats.json" overruns); p992=$(json_get "$d/fw_stats.json" late_us_p99)
   mx2=$(json_get "$d/fw_stats.json" late_us_max); foreign=$(json_get "$d/fw_stats.json" rx_foreign_id)
   # Allowed: the unloaded run's overruns plus 0.5 % of the cycles (the VM's own noise).
   allowed=$(awk "BEGIN{print int($ovr + 0.005 * $cyc + 1)}")
   echo "$1: $FLOOD_FRAMES foreign frames ($FLOOD_RATE/s) on vcan0; kernel backlog drops $KERNEL_DROPS; firmware $state2 ($code2); overruns $ovr2 (unloaded $ovr, allowed $allowed); p99 $p992 us; max $mx2 us"
-  if [ $RT_RC -eq 0 ] && [ "$state2" = done ] && [ "$FLOOD_RATE" -gt 1000 ] && [ "$foreign" = 0 ] &&
+  if [ $RT_RC -eq 0 ] && [ "$state2" = disabled ] && [ "$FLOOD_RATE" -gt 1000 ] && [ "$foreign" = 0 ] &&
      [ "$ovr2" -le "$allowed" ] && awk "BEGIN{exit !($e2 < 0.01)}"; then
     result "$1" PASS "$FLOOD_RATE foreign frames/s, none reached the firmware; overruns $ovr2 (unloaded $ovr); lateness p99 $p992 us (unloaded $p99), max $mx2 us"
   else
@@ -201,7 +201,7 @@ last_row=$(tail -1 "$d/fw/fw_log.csv" | cut -d, -f4)
 log_rows=$(($(wc -l < "$d/fw/fw_log.csv") - 1))
 last_tau=$(tail -1 "$d/plant/plant_log.csv" | awk -F, '{ print ($8 == 0 && $9 == 0) ? "zero" : "nonzero" }')
 echo "sigterm: exit status $term_rc, signal $sig, node $tstate, fw_log rows $log_rows ending '$last_row', exit-motor-mode events $exits, plant torque $last_tau"
-if [ $term_rc -eq 0 ] && [ "$sig" = 15 ] && [ "$tstate" = done ] && [ "$exits" = 2 ] && [ "$last_row" = done ] &&
+if [ $term_rc -eq 0 ] && [ "$sig" = 15 ] && [ "$tstate" = disabled ] && [ "$exits" = 2 ] && [ "$last_row" = disabled ] &&
    [ "$log_rows" -gt 1000 ] && [ "$last_tau" = zero ]; then
   result sigterm_disarms PASS "exit 0 after $log_rows logged cycles; zero torque, then exit motor mode on both drives"
 else

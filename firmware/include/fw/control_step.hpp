@@ -48,6 +48,9 @@ struct ControlOutput {
   Eigen::Matrix<Scalar, L, 1> e_rad = Eigen::Matrix<Scalar, L, 1>::Zero();
   std::array<ReferenceSample<Scalar>, L> reference{};
   Scalar lyapunov_J{};
+  // How much the actuated joints can move the passive ones: |M21| / max |M21|
+  // (pendubot) or sigma_min(M21) / max |M(0)| (n links). 0 when not computed.
+  Scalar coupling_ratio{};
   ControlState state = ControlState::kRunning;
   ErrorCode code = ErrorCode::kOk;  // what stopped the step (latched), or kOk
   bool torque_limited = false;      // the demand was clamped this period
@@ -78,6 +81,7 @@ class ControlStep {
       if (pendubot_) {
         // min_coupling is a fraction of max |M21| for Theorem 1.
         code = pendubot_law_.Init(PendubotFromChain(params), gains[0], min_coupling);
+        coupling_scale_ = PendubotModel<Scalar>(PendubotFromChain(params)).MaxAbsCoupling();
       }
     }
     if (!pendubot_) {
@@ -87,6 +91,7 @@ class ControlStep {
       ChainModel<Scalar, N>(params).Evaluate(VecN::Zero(), VecN::Zero(), &t);
       code = chain_law_.Init(params, passive_zero_based, gains,
                              min_coupling * t.M.cwiseAbs().maxCoeff());
+      coupling_scale_ = t.M.cwiseAbs().maxCoeff();
     }
     if (code != ErrorCode::kOk) return code;
     if (partition_.Init(passive_zero_based) != ErrorCode::kOk) return ErrorCode::kPassiveSetInvalid;
@@ -98,6 +103,7 @@ class ControlStep {
   }
 
   const JointPartition<N, L>& partition() const { return partition_; }
+  const std::array<Reference<Scalar>, L>& references() const { return references_; }
   const Output& output() const { return out_; }
 
   // One period. CALLED IN THE REAL-TIME CONTEXT: no allocation, no I/O.
@@ -118,6 +124,7 @@ class ControlStep {
         out_.demand_Nm(0) = o.u1_Nm;
         out_.e_rad(0) = o.e_rad;
         out_.lyapunov_J = o.lyapunov_J;
+        out_.coupling_ratio = std::fabs(o.coupling_kgm2) / coupling_scale_;
       }
     }
     if (!pendubot_) {
@@ -126,6 +133,7 @@ class ControlStep {
       out_.demand_Nm = o.tau_act_Nm;
       out_.e_rad = o.e_rad;
       out_.lyapunov_J = o.lyapunov_J;
+      out_.coupling_ratio = o.coupling_sigma_min_kgm2 / coupling_scale_;
     }
     if (code != ErrorCode::kOk) return Stop(code);
     if (limits_.supervise) {
@@ -160,6 +168,7 @@ class ControlStep {
   std::array<Reference<Scalar>, L> references_{};
   ControlLimits<Scalar> limits_{};
   Output out_{};
+  Scalar coupling_scale_{Scalar(1)};
   bool pendubot_{false};
   bool initialised_{false};
 };

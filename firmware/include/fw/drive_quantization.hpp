@@ -36,6 +36,15 @@ struct DriveField {
   Scalar Decode(std::uint32_t x_int) const {
     return static_cast<Scalar>(x_int) * Span() / static_cast<Scalar>(MaxInt()) + min;
   }
+  // A value in [lo, hi] whose encoded code also decodes into [lo, hi]. The
+  // encoding truncates toward the range's minimum, so a value near lo can
+  // decode up to one step below it: step one code up (to its middle) then.
+  Scalar WithinAfterQuantisation(Scalar x, Scalar lo, Scalar hi) const {
+    x = x < lo ? lo : (x > hi ? hi : x);
+    const std::uint32_t k = Encode(x);
+    if (Decode(k) < lo && k < MaxInt()) x = Decode(k + 1U) + Resolution() / Scalar(2);
+    return x > hi ? hi : x;
+  }
   // True for the two codes at the ends of the range (possible saturation).
   bool AtLimit(std::uint32_t x_int) const { return x_int == 0U || x_int == MaxInt(); }
 };

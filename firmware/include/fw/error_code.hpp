@@ -47,10 +47,12 @@ enum class ErrorCode : std::uint16_t {
   kPeriodInvalid = 81,        // period_s <= 0 or not finite
   kLimitInvalid = 82,         // a torque or velocity limit <= 0 or NaN
 
-  // Drives and the firmware node.
-  kArmTimeout = 100,          // arming: not every drive replied within the timeout
-  kArmFeedbackInvalid = 101,  // arming: a reply at an encoding limit (state not sane)
-  kFeedbackTimeout = 102,     // running: a drive sent no fresh reply for N periods
+  // Drives and the firmware node. 100..102 were the node's first timeouts;
+  // they are superseded by the supervisor's fw::FaultCode (200..) and are no
+  // longer raised, but keep their numbers.
+  kArmTimeout = 100,          // (reserved) see FaultCode::kArmTimeout
+  kArmFeedbackInvalid = 101,  // (reserved) see FaultCode::kArmStateInvalid
+  kFeedbackTimeout = 102,     // (reserved) see FaultCode::kFeedbackTimeout
   kDriveConfigInvalid = 103,  // motor ids repeated / out of range, or a bad drive range
   kNodeConfigInvalid = 104,   // a timeout of zero periods, or a bad rate
 };

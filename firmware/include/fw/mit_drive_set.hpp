@@ -60,7 +60,7 @@ struct DriveFeedback {
   Scalar position_rad{};        // unwrapped (continuous) position
   std::uint32_t count = 0;      // replies received so far
   bool fresh = false;           // a reply arrived since the last ClearFresh()
-  bool at_limit = false;        // the last reply had a field at an encoding limit
+  bool at_limit = false;        // the last reply's position or velocity was at an encoding limit
 };
 
 template <typename Scalar, int N>
@@ -117,7 +117,10 @@ class MitDriveSet {
     auto& fb = feedback_[static_cast<std::size_t>(joint)];
     fb.reply = r;
     fb.position_rad = unwrap_[static_cast<std::size_t>(joint)].Update(r.p_rad);
-    fb.at_limit = r.p_at_limit || r.v_at_limit || r.t_at_limit;
+    // Position or velocity at an encoding limit: the true value may be beyond
+    // it. (A torque at its limit is what a saturated command looks like; it
+    // is reported in reply.t_at_limit but is not a sensing problem.)
+    fb.at_limit = r.p_at_limit || r.v_at_limit;
     fb.fresh = true;
     ++fb.count;
     ++counters_.feedback;

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 #include <cstdint>
 
 #include "fw/error_code.hpp"
@@ -95,6 +96,24 @@ inline ErrorCode Validate(const Reference<Scalar>& r) {
                  : ErrorCode::kReferenceInvalid;
   }
   return ErrorCode::kReferenceInvalid;
+}
+
+// The largest |dq| and |ddq| a reference ever has (analytic; for the
+// supervisor's feasibility check at arming).
+template <typename Scalar>
+inline Scalar MaxSpeed(const Reference<Scalar>& r) {
+  switch (r.kind) {
+    case ReferenceKind::kConstant: return Scalar(0);
+    case ReferenceKind::kRotation: return std::fabs(r.rate_rad_s);
+    case ReferenceKind::kSine: return std::fabs(r.amplitude_rad) * Scalar(2) * kPi<Scalar> * std::fabs(r.frequency_hz);
+  }
+  return std::numeric_limits<Scalar>::infinity();
+}
+template <typename Scalar>
+inline Scalar MaxAcceleration(const Reference<Scalar>& r) {
+  if (r.kind != ReferenceKind::kSine) return Scalar(0);
+  const Scalar w = Scalar(2) * kPi<Scalar> * r.frequency_hz;
+  return std::fabs(r.amplitude_rad) * w * w;
 }
 
 }  // namespace fw

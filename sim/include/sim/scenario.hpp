@@ -12,6 +12,8 @@
 #include "fw/agat_law.hpp"
 #include "fw/chain_model.hpp"
 #include "fw/reference.hpp"
+#include "fw/supervisor.hpp"
+#include "sim/fault_injection.hpp"
 
 namespace sim {
 
@@ -54,6 +56,12 @@ struct Scenario {
   double dq1_limit_rad_s = std::numeric_limits<double>::infinity();
   SensingSpec sensing;
   bool supervisor = true;
+  // The supervisor's thresholds: the defaults of fw::SupervisorConfig, then
+  // `supervisor: {...}` overrides. The velocity envelope and the torque limit
+  // come from `limits` (see SupervisorConfigOf in sim/sil.hpp).
+  fw::SupervisorConfig<double> supervisor_config;
+  // Fault injection for the SIL (`faults: {...}`, sim/fault_injection.hpp).
+  FaultSpec faults;
 
   int links_count() const { return static_cast<int>(links.size()); }
   int passive_count() const { return static_cast<int>(passive.size()); }

@@ -30,6 +30,11 @@ namespace sim {
 
 // Node timing from a scenario: the run lasts steps() periods after arming.
 fw::NodeTiming<double> NodeTimingOf(const Scenario& s);
+// The supervisor's thresholds from a scenario: its `supervisor:` overrides,
+// the torque limit from `limits.torque_Nm`, and the velocity envelope from
+// `limits.dq1_rad_s` but at most 90 % of the drive's velocity range (the
+// envelope must trip before the velocity code saturates).
+fw::SupervisorConfig<double> SupervisorConfigOf(const Scenario& s);
 
 // ---- the firmware log (agat-fw --log, and the in-process SIL) ----
 
@@ -37,8 +42,8 @@ fw::NodeTiming<double> NodeTimingOf(const Scenario& s);
 struct FwStepRecord {
   long k = 0;
   double t_s = 0.0;
-  std::string control_state;  // "running" / "stopped": the trajectory's `state`
-  int control_code = 0;
+  std::string state;       // the supervisor's state: the trajectory's `state`
+  int fault_code = 0;      // the latched fault (fw::FaultCode), 0 if none
   std::array<double, kMaxPlantLinks> ref_q_rad{};  // per passive joint
   std::array<double, kMaxPlantLinks> ref_dq_rad_s{};
   std::array<double, kMaxPlantLinks> demand_Nm{};  // per actuated joint
@@ -59,7 +64,8 @@ std::string FwLogLine(const fw::CycleRecord<double, N, L>& r, double late_us) {
   add(r.t_s);
   s += fw::NodeStateName(r.state);
   s += ',';
-  s += std::to_string(static_cast<int>(r.code)) + ',';
+  s += std::to_string(static_cast<int>(r.fault.code)) + ',';
+  s += std::to_string(r.limit_flags) + ',';
   s += fw::ControlStateName(r.control.state);
   s += ',';
   s += std::to_string(static_cast<int>(r.control.code)) + ',';
@@ -69,7 +75,7 @@ std::string FwLogLine(const fw::CycleRecord<double, N, L>& r, double late_us) {
   for (int j = 0; j < L; ++j) add(r.control.reference[static_cast<std::size_t>(j)].dq_rad_s);
   for (int i = 0; i < N - L; ++i) add(r.control.demand_Nm(i));
   for (int i = 0; i < N; ++i) add(r.command_Nm(i));
-  s += (r.control.torque_limited || r.drive_limited) ? "1," : "0,";
+  s += r.drive_limited ? "1," : "0,";
   s += r.sent_torque ? "1," : "0,";
   s += r.all_fresh ? "1," : "0,";
   AppendNumber(&s, late_us);
@@ -81,14 +87,14 @@ FwStepRecord FwStepOf(const fw::CycleRecord<double, N, L>& r) {
   FwStepRecord f;
   f.k = static_cast<long>(r.k);
   f.t_s = r.t_s;
-  f.control_state = fw::ControlStateName(r.control.state);
-  f.control_code = static_cast<int>(r.control.code);
+  f.state = fw::NodeStateName(r.state);
+  f.fault_code = static_cast<int>(r.fault.code);
   for (int j = 0; j < L; ++j) {
     f.ref_q_rad[static_cast<std::size_t>(j)] = r.control.reference[static_cast<std::size_t>(j)].q_rad;
     f.ref_dq_rad_s[static_cast<std::size_t>(j)] = r.control.reference[static_cast<std::size_t>(j)].dq_rad_s;
   }
   for (int i = 0; i < N - L; ++i) f.demand_Nm[static_cast<std::size_t>(i)] = r.control.demand_Nm(i);
-  f.torque_limited = r.control.torque_limited || r.drive_limited;
+  f.torque_limited = r.drive_limited;
   return f;
 }
 
@@ -107,13 +113,15 @@ class TrajectoryAssembler {
   RowSink* sink_;
   std::vector<int> actuated_;
   RunResult r_;
-  std::string prev_state_ = "running";
+  bool fault_seen_ = false;
   std::vector<double> row_;
 };
 
 struct InProcOptions {
   std::string plant_log_path;  // "" = none
   std::string fw_log_path;     // "" = none
+  // Fault injection: the scenario's `faults:` with these set on top (--fault).
+  std::vector<std::pair<std::string, std::string>> faults;
 };
 
 // The in-process SIL: the firmware node and the plant node on the in-process

@@ -1,0 +1,201 @@
+// The safety supervisor's vocabulary and its per-period checks (issue #5):
+// states, fault codes (200..299), limiting conditions (300..399), the
+// thresholds, the latched fault record and the checks that turn one
+// period's feedback, law output and bus status into a verdict. The firmware
+// node (fw/firmware_node.hpp) runs it every period in every build that talks
+// to drives (the in-process SIL, agat-fw, the MCU image).
+//
+// Pure arithmetic: no I/O, no heap, bounded loops. docs/safety.md has the
+// state machine, the table of codes with reactions and bounds, and what is
+// not protected against.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+namespace fw {
+
+enum class SupervisorState : std::uint8_t {
+  kDisabled = 0,  // no motor mode; Start() arms
+  kArming = 1,    // enter motor mode sent, waiting for sane replies from every drive
+  kRunning = 2,   // the law drives the actuated joints
+  kSafeStop = 3,  // bounded damping on the actuated joints, then zero torque, then exit motor mode
+  kFault = 4,     // latched: nothing is commanded; Clear() returns to disabled
+};
+
+constexpr const char* SupervisorStateName(SupervisorState s) {
+  switch (s) {
+    case SupervisorState::kDisabled: return "disabled";
+    case SupervisorState::kArming: return "arming";
+    case SupervisorState::kRunning: return "running";
+    case SupervisorState::kSafeStop: return "safe_stop";
+    case SupervisorState::kFault: return "fault";
+  }
+  return "unknown";
+}
+
+// Stable fault codes. Never renumbered.
+enum class FaultCode : std::uint16_t {
+  kNone = 0,
+  kFeedbackTimeout = 200,      // a drive sent no fresh reply for feedback_timeout_periods
+  kArmTimeout = 201,           // arming: a drive did not reply within arm_timeout_periods
+  kStaleFeedback = 202,        // bit-identical replies for stale_periods while torque is applied
+  kNonFinite = 203,            // NaN/Inf in the state, the reference or the law's output
+  kEncoderSaturated = 204,     // a reply field at an encoding limit
+  kImplausibleJump = 205,      // position jumps beyond v_max * period, jump_fault_count in a row
+  kOverspeed = 206,            // |dq| of an actuated joint above the velocity envelope
+  kTravelLimit = 207,          // |q| of an actuated joint beyond the travel limit
+  kTorqueSaturated = 208,      // the demand above the torque limit for torque_fault_periods
+  kCouplingLost = 209,         // coupling below the warning level for coupling_fault_periods, or the law refused
+  kReferenceInfeasible = 210,  // the reference's speed or acceleration beyond its bound: refused at arming
+  kOverruns = 211,             // overrun_fault_periods consecutive loop overruns
+  kBusOff = 212,               // the CAN controller is bus-off
+  kBusErrors = 213,            // bus errors (error frames) in bus_error_fault_periods consecutive periods
+  kTxFull = 214,               // the transmit queue full in tx_full_fault_periods consecutive periods
+  kWatchdogReset = 215,        // the MCU restarted from its watchdog: latched until cleared
+  kArmStateInvalid = 216,      // arming: a reply at an encoding limit (the state is not sane)
+  kNotInitialised = 217,       // started before a successful Init()
+};
+
+constexpr const char* FaultName(FaultCode c) {
+  switch (c) {
+    case FaultCode::kNone: return "none";
+    case FaultCode::kFeedbackTimeout: return "feedback_timeout";
+    case FaultCode::kArmTimeout: return "arm_timeout";
+    case FaultCode::kStaleFeedback: return "stale_feedback";
+    case FaultCode::kNonFinite: return "non_finite";
+    case FaultCode::kEncoderSaturated: return "encoder_saturated";
+    case FaultCode::kImplausibleJump: return "implausible_jump";
+    case FaultCode::kOverspeed: return "overspeed";
+    case FaultCode::kTravelLimit: return "travel_limit";
+    case FaultCode::kTorqueSaturated: return "torque_saturated";
+    case FaultCode::kCouplingLost: return "coupling_lost";
+    case FaultCode::kReferenceInfeasible: return "reference_infeasible";
+    case FaultCode::kOverruns: return "overruns";
+    case FaultCode::kBusOff: return "bus_off";
+    case FaultCode::kBusErrors: return "bus_errors";
+    case FaultCode::kTxFull: return "tx_full";
+    case FaultCode::kWatchdogReset: return "watchdog_reset";
+    case FaultCode::kArmStateInvalid: return "arm_state_invalid";
+    case FaultCode::kNotInitialised: return "not_initialised";
+  }
+  return "unknown";
+}
+
+// How a fault is handled. With trustworthy velocity feedback the shoulder is
+// braked (safe stop); without it, zero torque at once.
+enum class Reaction : std::uint8_t { kSafeStop = 0, kZeroTorque = 1 };
+
+constexpr Reaction ReactionOf(FaultCode c) {
+  switch (c) {
+    case FaultCode::kOverspeed:
+    case FaultCode::kTravelLimit:
+    case FaultCode::kTorqueSaturated:
+    case FaultCode::kCouplingLost:
+    case FaultCode::kOverruns:
+      return Reaction::kSafeStop;
+    default:
+      return Reaction::kZeroTorque;
+  }
+}
+
+// Limiting conditions: the step goes on, a flag says so (bit = code - 300).
+enum class LimitCode : std::uint16_t {
+  kTorqueClamped = 300,      // the demand was clamped to the torque limit
+  kCouplingLow = 301,        // coupling below the warning level
+  kImplausibleSample = 302,  // a position jump: the sample was rejected (previous state kept)
+  kOverrun = 303,            // the loop woke more than one period late
+  kBusError = 304,           // an error frame was received
+  kTxFull = 305,             // a frame could not be queued
+  kIgnoredFrame = 306,       // a frame that is not one of our drives' replies was dropped
+};
+
+constexpr std::uint32_t LimitBit(LimitCode c) { return 1U << (static_cast<unsigned>(c) - 300U); }
+
+constexpr const char* LimitName(LimitCode c) {
+  switch (c) {
+    case LimitCode::kTorqueClamped: return "torque_clamped";
+    case LimitCode::kCouplingLow: return "coupling_low";
+    case LimitCode::kImplausibleSample: return "implausible_sample";
+    case LimitCode::kOverrun: return "overrun";
+    case LimitCode::kBusError: return "bus_error";
+    case LimitCode::kTxFull: return "tx_full";
+    case LimitCode::kIgnoredFrame: return "ignored_frame";
+  }
+  return "unknown";
+}
+
+// Every threshold, with its default (docs/safety.md). Periods are control
+// periods. A limit of +inf disables that check.
+template <typename Scalar>
+struct SupervisorConfig {
+  std::uint32_t arm_timeout_periods = 500;        // 0.5 s at 1 kHz
+  std::uint32_t feedback_timeout_periods = 20;
+  std::uint32_t stale_periods = 50;               // bit-identical replies while torque is applied
+  Scalar stale_min_torque_Nm = Scalar(0.05);      // "torque is applied": |command| above this
+  Scalar jump_margin = Scalar(1.5);               // a jump is > margin * v_max * period + 2 codes
+  std::uint32_t jump_fault_count = 3;             // consecutive rejected samples -> fault
+  Scalar dq_envelope_rad_s = std::numeric_limits<Scalar>::infinity();  // actuated joints
+  Scalar travel_limit_rad = std::numeric_limits<Scalar>::infinity();   // |q| of actuated joints
+  Scalar torque_limit_Nm = std::numeric_limits<Scalar>::infinity();    // per actuated joint
+  std::uint32_t torque_fault_periods = 200;
+  Scalar coupling_warn_ratio = Scalar(0.05);      // of the coupling's maximum
+  std::uint32_t coupling_fault_periods = 50;
+  Scalar ref_max_speed_rad_s = Scalar(20);        // refused at arming above these
+  Scalar ref_max_accel_rad_s2 = Scalar(200);
+  std::uint32_t overrun_fault_periods = 5;
+  std::uint32_t bus_error_fault_periods = 10;
+  std::uint32_t tx_full_fault_periods = 10;
+  Scalar safestop_kd_Nms = Scalar(0.5);           // damping torque -kd * dq ...
+  Scalar safestop_max_torque_Nm = Scalar(12);     // ... limited to this (and to the torque limit)
+  Scalar safestop_done_speed_rad_s = Scalar(0.5); // stop braking below this speed ...
+  std::uint32_t safestop_timeout_periods = 2000;  // ... or after this long
+
+  // True when every value is usable (positive counts, non-negative limits).
+  bool Valid() const {
+    const Scalar finite_or_inf[] = {dq_envelope_rad_s, travel_limit_rad, torque_limit_Nm};
+    for (Scalar v : finite_or_inf) {
+      if (!(v > Scalar(0))) return false;  // also NaN
+    }
+    const Scalar finite[] = {stale_min_torque_Nm, jump_margin, coupling_warn_ratio, ref_max_speed_rad_s,
+                             ref_max_accel_rad_s2, safestop_kd_Nms, safestop_max_torque_Nm,
+                             safestop_done_speed_rad_s};
+    for (Scalar v : finite) {
+      if (!std::isfinite(v) || v < Scalar(0)) return false;
+    }
+    const std::uint32_t counts[] = {arm_timeout_periods, feedback_timeout_periods, stale_periods,
+                                    jump_fault_count, torque_fault_periods, coupling_fault_periods,
+                                    overrun_fault_periods, bus_error_fault_periods, tx_full_fault_periods,
+                                    safestop_timeout_periods};
+    for (std::uint32_t c : counts) {
+      if (c == 0) return false;
+    }
+    return jump_margin >= Scalar(1);
+  }
+};
+
+// The latched fault: what, when, and the values that raised it.
+template <typename Scalar>
+struct FaultRecord {
+  FaultCode code = FaultCode::kNone;
+  std::uint64_t cycle = 0;  // the node cycle it was raised in
+  std::int64_t k = -1;      // the running step, or -1
+  int joint = -1;           // zero-based joint, or -1 when not about one joint
+  Scalar value{};           // the measured value
+  Scalar threshold{};       // the bound it crossed
+};
+
+// Counts consecutive periods for which a condition holds.
+struct Persistence {
+  std::uint32_t run = 0;
+  // Returns true when the condition has held for `periods` periods in a row.
+  bool Update(bool condition, std::uint32_t periods) {
+    run = condition ? run + 1U : 0U;
+    return condition && run >= periods;
+  }
+};
+
+}  // namespace fw

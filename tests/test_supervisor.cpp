@@ -1,0 +1,319 @@
+// The safety supervisor (issue #5), one test per condition, through the
+// in-process SIL (the firmware node, the emulated AK80-6 drives, the fault
+// injector) and, where the condition lives in the node itself, on the node
+// directly. Each asserts the fault code, that the reaction came within its
+// bound in periods, and that the applied torque never exceeded the limit.
+// The seed's rotating scenarios (realistic flavour): which way each ends.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "fw/firmware_node.hpp"
+#include "fw/mit_protocol.hpp"
+#include "sim/control_setup.hpp"
+#include "sim/scenario.hpp"
+#include "sim/sil.hpp"
+
+namespace {
+
+const char* kBase = R"(
+name: supervisor-test
+plant: {m1: 0.25, m2: 0.2, l1: 0.5, l2: 0.5}
+initial: {q1: 0.0, dq1: -1.0, q2: -1.5707963267948966, dq2: 2.0}
+reference: {kind: constant, value: 0.0}
+gains: {Kp: 3.0, Fd: [-1.5, -2.0], P: [2.0, 1.5]}
+loop: {rate_hz: 1000, delay_steps: 0, substeps: 4}
+duration_s: 3.0
+limits: {torque_Nm: 12.0, dq1_rad_s: 22.5}
+sensing: drive
+)";
+
+sim::Scenario Base(const std::string& extra = "supervisor: true\n") {
+  return sim::ParseScenario(std::string(kBase) + extra, "test");
+}
+
+// Checks every row of the trajectory: finite, and |u| within the limit.
+class BoundSink : public sim::RowSink {
+ public:
+  explicit BoundSink(double limit) : limit_(limit) {}
+  void Header(const std::vector<std::string>&) override {}
+  void Row(const double* v, int n, const char* state) override {
+    for (int i = 0; i < n; ++i) finite_ = finite_ && std::isfinite(v[i]);
+    max_u_ = std::fmax(max_u_, std::fabs(v[n - 1]));
+    t_.push_back(v[0]);
+    dq1_.push_back(v[2]);
+    last_state_ = state;
+    ++rows_;
+  }
+  double limit_;
+  double max_u_ = 0.0;
+  bool finite_ = true;
+  long rows_ = 0;
+  std::string last_state_;
+  std::vector<double> t_, dq1_;
+};
+
+struct Outcome {
+  sim::RunResult r;
+  BoundSink sink{12.0};
+};
+
+Outcome RunWith(const sim::Scenario& s, std::vector<std::pair<std::string, std::string>> faults = {},
+                double limit = 12.0) {
+  Outcome o;
+  o.sink.limit_ = limit;
+  sim::InProcOptions opt;
+  opt.faults = std::move(faults);
+  o.r = sim::RunInProc(s, &o.sink, opt);
+  CHECK(o.sink.finite_);
+  CHECK(o.sink.max_u_ <= limit + 1e-9);
+  return o;
+}
+
+// The one latched fault: its code and the time of its first safe-stop row.
+void ExpectFault(const Outcome& o, fw::FaultCode code, double t_lo, double t_hi) {
+  REQUIRE(o.r.faults.size() == 1);
+  CHECK(o.r.faults[0].code == static_cast<int>(code));
+  CHECK(o.r.faults[0].name == fw::FaultName(code));
+  CHECK(o.r.faults[0].t_s >= t_lo - 1e-9);
+  CHECK(o.r.faults[0].t_s <= t_hi + 1e-9);
+  CHECK(o.r.final_state == "fault");
+}
+
+constexpr double kP = 0.001;  // one period at 1 kHz
+
+}  // namespace
+
+TEST_CASE("no fault: the stabilising scenario keeps tracking under supervision", "[supervisor]") {
+  const Outcome o = RunWith(Base());
+  CHECK(o.r.faults.empty());
+  CHECK(o.r.final_state == "disabled");  // stopped at the end of the duration, normally
+  CHECK(o.r.summary.final_abs_e_rad() < 5e-3);
+}
+
+TEST_CASE("1. feedback timeout within 20 periods; startup timeout while arming", "[supervisor]") {
+  ExpectFault(RunWith(Base(), {{"drop", "1"}, {"from_s", "1.0"}}), fw::FaultCode::kFeedbackTimeout, 1.0,
+              1.0 + 21 * kP);
+  const Outcome o = RunWith(Base(), {{"drop", "1"}});
+  REQUIRE(o.r.faults.size() == 1);
+  CHECK(o.r.faults[0].code == static_cast<int>(fw::FaultCode::kArmTimeout));
+  CHECK(o.sink.rows_ == 0);  // never ran
+}
+
+TEST_CASE("2. stale (frozen) replies while torque is applied: fault after 50 periods", "[supervisor]") {
+  ExpectFault(RunWith(Base(), {{"freeze_motor", "1"}, {"from_s", "1.0"}}), fw::FaultCode::kStaleFeedback,
+              1.0 + 49 * kP, 1.0 + 52 * kP);
+}
+
+TEST_CASE("3. NaN in the state: fault in the same period", "[supervisor]") {
+  ExpectFault(RunWith(Base(), {{"nan_at_s", "1.0"}}), fw::FaultCode::kNonFinite, 1.0, 1.0 + kP);
+}
+
+TEST_CASE("4. a velocity at its encoding limit: fault in the same period", "[supervisor]") {
+  ExpectFault(RunWith(Base(), {{"saturate_motor", "2"}, {"from_s", "1.0"}}), fw::FaultCode::kEncoderSaturated,
+              1.0, 1.0 + 2 * kP);
+}
+
+TEST_CASE("5. implausible position jumps: one is rejected, three in a row latch", "[supervisor]") {
+  // One period of a 0.5 rad offset: rejected (the previous sample stands), no fault.
+  const Outcome once = RunWith(Base(), {{"bias_motor", "2"}, {"bias_rad", "0.5"}, {"from_s", "1.0"},
+                                        {"until_s", "1.0005"}});
+  CHECK(once.r.faults.empty());
+  CHECK(once.r.summary.final_abs_e_rad() < 5e-3);
+  ExpectFault(RunWith(Base(), {{"bias_motor", "2"}, {"bias_rad", "0.5"}, {"from_s", "1.0"}}),
+              fw::FaultCode::kImplausibleJump, 1.0 + 2 * kP, 1.0 + 4 * kP);
+}
+
+TEST_CASE("6. the shoulder above the velocity envelope: safe stop (braking) in the same period", "[supervisor]") {
+  // Without the envelope: when does the true |dq1| first reach 4 rad/s?
+  const Outcome free_run = RunWith(Base());
+  double t4 = -1.0;
+  for (std::size_t i = 0; i < free_run.sink.dq1_.size() && t4 < 0; ++i) {
+    if (std::fabs(free_run.sink.dq1_[i]) >= 4.0) t4 = free_run.sink.t_[i];
+  }
+  REQUIRE(t4 > 0.0);
+  sim::Scenario s = Base();
+  s.dq1_limit_rad_s = 4.0;  // the stabilising run reaches 5.8 rad/s
+  const Outcome o = RunWith(s);
+  // The measured speed lags the truth by the velocity code (0.011 rad/s):
+  // the stop comes within two periods of the crossing.
+  ExpectFault(o, fw::FaultCode::kOverspeed, t4 - 2 * kP, t4 + 2 * kP);
+}
+
+TEST_CASE("7. the shoulder beyond its travel limit: safe stop", "[supervisor]") {
+  const Outcome o = RunWith(Base("supervisor: {enabled: true, travel_limit_rad: 0.3}\n"));
+  REQUIRE(o.r.faults.size() == 1);
+  CHECK(o.r.faults[0].code == static_cast<int>(fw::FaultCode::kTravelLimit));
+}
+
+TEST_CASE("8. torque demand above the limit: clamped, then a fault after K periods", "[supervisor]") {
+  sim::Scenario s = Base("supervisor: {enabled: true, torque_fault_periods: 20}\n");
+  s.torque_limit_Nm = 1.0;
+  const Outcome o = RunWith(s, {}, 1.0);  // never above 1 N m at any step
+  // Clamped from step 0 (the law asks for 38.8 N m): steps 0..19, the fault at step 19.
+  ExpectFault(o, fw::FaultCode::kTorqueSaturated, 19 * kP, 21 * kP);
+}
+
+TEST_CASE("9. lost coupling (M21 -> 0): limiting, then a fault; seed-fig4", "[supervisor]") {
+  const sim::Scenario s = sim::LoadScenario(std::string(AGAT_SOURCE_SCENARIOS_DIR) + "/seed-fig4-realistic.yaml");
+  const Outcome o = RunWith(s);
+  ExpectFault(o, fw::FaultCode::kCouplingLost, 0.40, 0.45);
+}
+
+TEST_CASE("10. an infeasible reference is refused at arming", "[supervisor]") {
+  sim::Scenario s = Base();
+  s.references[0] = fw::Reference<double>::Rotation(0.0, 25.0);  // beyond 20 rad/s
+  const Outcome o = RunWith(s);
+  REQUIRE(o.r.faults.size() == 1);
+  CHECK(o.r.faults[0].code == static_cast<int>(fw::FaultCode::kReferenceInfeasible));
+  CHECK(o.sink.rows_ == 0);
+  s.references[0] = fw::Reference<double>::Sine(0.0, 1.0, 3.0);  // 355 rad/s^2 > 200
+  CHECK(RunWith(s).r.faults.at(0).code == static_cast<int>(fw::FaultCode::kReferenceInfeasible));
+}
+
+TEST_CASE("11. loop overruns: counted; 5 in a row latch", "[supervisor]") {
+  ExpectFault(RunWith(Base(), {{"overrun", "1"}, {"from_s", "1.0"}}), fw::FaultCode::kOverruns, 1.0 + 4 * kP,
+              1.0 + 6 * kP);
+  const Outcome sparse = RunWith(Base(), {{"overrun", "0.2"}, {"seed", "7"}});  // isolated ones
+  for (const auto& f : sparse.r.faults) CHECK(f.code == static_cast<int>(fw::FaultCode::kOverruns));
+}
+
+TEST_CASE("12. bus-off at once; bus errors persisting 10 periods", "[supervisor]") {
+  ExpectFault(RunWith(Base(), {{"bus_off_at_s", "1.0"}}), fw::FaultCode::kBusOff, 1.0, 1.0 + kP);
+  ExpectFault(RunWith(Base(), {{"bus_errors", "1"}, {"from_s", "1.0"}}), fw::FaultCode::kBusErrors,
+              1.0 + 9 * kP, 1.0 + 11 * kP);
+}
+
+TEST_CASE("13. wrong length, foreign IDs, corrupt frames: ignored, never feedback, never feeding a timeout",
+          "[supervisor]") {
+  // Every reply shortened from 1 s: none is used, so the feedback timeout fires on time.
+  ExpectFault(RunWith(Base(), {{"wrong_length", "1"}, {"from_s", "1.0"}}), fw::FaultCode::kFeedbackTimeout,
+              1.0, 1.0 + 21 * kP);
+  // A flood of foreign frames all run long: no effect at all.
+  const Outcome flood = RunWith(Base(), {{"foreign_per_period", "50"}});
+  CHECK(flood.r.faults.empty());
+  CHECK(flood.r.summary.final_abs_e_rad() < 5e-3);
+}
+
+TEST_CASE("the rotating seed scenarios (realistic): each ends in a clean safe stop, when and why",
+          "[supervisor][seed]") {
+  struct Case {
+    const char* file;
+    fw::FaultCode code;
+    double t_s;
+  };
+  // Measured with this build; the mechanisms are in docs/results.md.
+  const Case cases[] = {
+      {"seed-fig2-realistic", fw::FaultCode::kEncoderSaturated, 2.568},  // the elbow passes 22.5 rad/s
+      {"seed-fig3-realistic", fw::FaultCode::kOverspeed, 0.783},         // the shoulder passes 20.25 rad/s
+      {"seed-fig4-realistic", fw::FaultCode::kCouplingLost, 0.423},      // M21 -> 0 at q2 = -2.30 rad
+      {"seed-fig5-realistic", fw::FaultCode::kOverspeed, 0.774},
+  };
+  for (const Case& c : cases) {
+    INFO(c.file);
+    const sim::Scenario s = sim::LoadScenario(std::string(AGAT_SOURCE_SCENARIOS_DIR) + "/" + c.file + ".yaml");
+    const Outcome o = RunWith(s);
+    ExpectFault(o, c.code, c.t_s - 0.0015, c.t_s + 0.0015);
+  }
+  const Outcome stab = RunWith(
+      sim::LoadScenario(std::string(AGAT_SOURCE_SCENARIOS_DIR) + "/seed-fig3-stabilise-realistic.yaml"));
+  CHECK(stab.r.faults.empty());  // keeps tracking
+  CHECK(stab.r.summary.final_abs_e_rad() < 5e-3);
+}
+
+// ---- on the node directly ----
+
+namespace {
+using Node = fw::FirmwareNode<double, 2, 1>;
+
+std::unique_ptr<Node> ArmedNode(const sim::Scenario& s) {
+  fw::ControlStep<double, 2, 1> control;
+  REQUIRE(sim::InitControlStep<2, 1>(s, &control) == fw::ErrorCode::kOk);
+  auto node = std::make_unique<Node>();
+  REQUIRE(node->Init(control, fw::MitDriveConfig<double, 2>{}, sim::NodeTimingOf(s), sim::SupervisorConfigOf(s),
+                     true) == fw::ErrorCode::kOk);
+  node->Start();
+  Node::Frames out{};
+  node->Cycle(&out);
+  return node;
+}
+void Feed(Node* node, double q1, double q2) {
+  const auto pr = fw::DriveProfile<double>::Ak80_6();
+  node->Receive(fw::mit::EncodeReply(0, 1, q1, 0.0, 0.0, pr));
+  node->Receive(fw::mit::EncodeReply(0, 2, q2, 0.0, 0.0, pr));
+}
+}  // namespace
+
+TEST_CASE("12b. a full transmit queue: counted, 10 periods in a row latch", "[supervisor][node]") {
+  auto node = ArmedNode(Base());
+  Node::Frames out{};
+  int cycles = 0;
+  while (node->state() == fw::NodeState::kArming || node->state() == fw::NodeState::kRunning) {
+    Feed(node.get(), 0.0, 0.1 * 0);
+    fw::BusReport r;
+    r.tx_full = 1;
+    node->Report(r);
+    node->Cycle(&out);
+    if (node->state() == fw::NodeState::kRunning) {
+      CHECK((node->record().limit_flags & fw::LimitBit(fw::LimitCode::kTxFull)) != 0U);
+    }
+    ++cycles;
+    REQUIRE(cycles < 100);
+  }
+  CHECK(node->fault().code == fw::FaultCode::kTxFull);
+  CHECK(node->fault().k == 9);  // the 10th running period
+}
+
+TEST_CASE("15. a watchdog reset latches until cleared; clear returns to disabled only", "[supervisor][node]") {
+  const sim::Scenario s = Base();
+  fw::ControlStep<double, 2, 1> control;
+  REQUIRE(sim::InitControlStep<2, 1>(s, &control) == fw::ErrorCode::kOk);
+  Node node;
+  REQUIRE(node.Init(control, fw::MitDriveConfig<double, 2>{}, sim::NodeTimingOf(s), sim::SupervisorConfigOf(s)) ==
+          fw::ErrorCode::kOk);
+  node.LatchWatchdogReset();
+  CHECK(node.state() == fw::NodeState::kFault);
+  CHECK(node.fault().code == fw::FaultCode::kWatchdogReset);
+  node.Start();  // refused: a fault must be cleared first
+  CHECK(node.state() == fw::NodeState::kFault);
+  Node::Frames out{};
+  CHECK(node.Cycle(&out) == 0);  // nothing is sent
+  CHECK(node.Clear());
+  CHECK(node.state() == fw::NodeState::kDisabled);
+  CHECK_FALSE(node.Clear());
+  node.Start();
+  CHECK(node.state() == fw::NodeState::kArming);
+}
+
+TEST_CASE("the safe stop brakes with -kd dq, bounded, then zero torque, then exit motor mode", "[supervisor][node]") {
+  auto node = ArmedNode(Base());
+  Node::Frames out{};
+  const auto pr = fw::DriveProfile<double>::Ak80_6();
+  node->Receive(fw::mit::EncodeReply(0, 1, 0.0, 0.0, 0.0, pr));
+  node->Receive(fw::mit::EncodeReply(0, 2, 0.0, 0.0, 0.0, pr));
+  node->Cycle(&out);
+  REQUIRE(node->state() == fw::NodeState::kRunning);
+  node->RequestStop();
+  const double speeds[] = {-10.0, -6.0, -3.0, -1.0, -0.2};
+  for (double v : speeds) {
+    node->Receive(fw::mit::EncodeReply(0, 1, 0.0, v, 0.0, pr));
+    node->Receive(fw::mit::EncodeReply(0, 2, 0.0, 0.0, 0.0, pr));
+    REQUIRE(node->Cycle(&out) == 2);
+    fw::mit::Command<double> c;
+    fw::mit::DecodeCommand(out[0], 1, pr, &c);
+    if (std::fabs(v) >= 0.5) {
+      CHECK(node->state() == fw::NodeState::kSafeStop);
+      CHECK(c.t_ff_Nm == Approx(std::fmin(12.0, 0.5 * -v)).margin(0.006));  // -kd dq, kd = 0.5
+    } else {
+      CHECK(c.t_ff_Nm == Approx(0.0).margin(0.003));  // slow enough: zero torque
+    }
+  }
+  REQUIRE(node->Cycle(&out) == 2);
+  fw::mit::Special w{};
+  CHECK(fw::mit::DecodeSpecial(out[0], &w) == fw::mit::DecodeStatus::kOk);
+  CHECK(w == fw::mit::Special::kExitMotorMode);
+  CHECK(node->state() == fw::NodeState::kDisabled);
+}

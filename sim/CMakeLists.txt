@@ -24,3 +24,6 @@ target_compile_definitions(agat-sim PRIVATE
 add_executable(agat-plant apps/agat_plant.cpp)
 target_link_libraries(agat-plant PRIVATE agat_sim agat_hal_socketcan agat_hal_posix CLI11::CLI11)
 target_compile_options(agat-plant PRIVATE -Wall -Wextra -Werror)
+if(AGAT_SANITIZE)
+  target_compile_definitions(agat-plant PRIVATE AGAT_SANITIZE)
+endif()

@@ -17,56 +17,12 @@ namespace {
 std::atomic<long> g_news{0};     // operator new calls
 std::atomic<long> g_mallocs{0};  // malloc-family calls (operator new's included)
 std::atomic<bool> g_counting{false};
-inline void Count() {
-  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1);
-}
-inline void CountMalloc() {
-  if (g_counting.load(std::memory_order_relaxed)) g_mallocs.fetch_add(1);
-}
 }  // namespace
-
-// Counting operator new (every replaceable form funnels here).
-void* operator new(std::size_t n) {
-  Count();
-  void* p = std::malloc(n == 0 ? 1 : n);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
+void AgatCountAllocation(bool from_operator_new) {
+  if (!g_counting.load(std::memory_order_relaxed)) return;
+  (from_operator_new ? g_news : g_mallocs).fetch_add(1);
 }
-void* operator new[](std::size_t n) { return operator new(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  Count();
-  return std::malloc(n == 0 ? 1 : n);
-}
-void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept { return operator new(n, t); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-
-#if !defined(AGAT_SANITIZE)
-// glibc: interpose the malloc family and forward to the real allocator.
-// (Under ASan the sanitizer owns malloc; there only operator new and
-// Eigen's own check count.)
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void __libc_free(void*);
-void* malloc(std::size_t n) {
-  CountMalloc();
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t a, std::size_t b) {
-  CountMalloc();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, std::size_t n) {
-  CountMalloc();
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-}
-#endif
+#include "counting_allocator.hpp"
 
 namespace {
 

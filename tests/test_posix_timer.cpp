@@ -9,7 +9,7 @@ TEST_CASE("the periodic timer keeps absolute deadlines one period apart", "[hal]
   hal::PosixPeriodicTimer timer;
   const std::uint32_t period_us = 500;
   const std::uint64_t t0 = hal::PosixMonotonicClock().NowMicros();
-  timer.Start(period_us);
+  timer.Start(period_us, 10);
   hal::TimerTick prev = timer.WaitNext();
   CHECK(prev.deadline_us >= t0);
   for (int i = 0; i < 40; ++i) {

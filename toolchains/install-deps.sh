@@ -13,6 +13,7 @@ packages=(
   qemu-system-arm
   qemu-system-x86 cpio xz-utils
   python3-can can-utils iproute2
+  clang-14 libclang-rt-14-dev
 )
 
 missing=()

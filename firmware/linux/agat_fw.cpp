@@ -24,10 +24,7 @@
 #include <CLI/CLI.hpp>
 
 #include <errno.h>
-#include <pthread.h>
-#include <sched.h>
 #include <signal.h>
-#include <sys/mman.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -57,49 +54,15 @@
 namespace {
 thread_local bool t_counting = false;
 std::atomic<long> g_loop_allocs{0};
-inline void CountAlloc() {
-  if (t_counting) g_loop_allocs.fetch_add(1, std::memory_order_relaxed);
-}
 }  // namespace
-
-void* operator new(std::size_t n) {
-  CountAlloc();
-  void* p = std::malloc(n == 0 ? 1 : n);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  CountAlloc();
-  return std::malloc(n == 0 ? 1 : n);
-}
-void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept { return operator new(n, t); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-
-#if !defined(AGAT_SANITIZE)
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void __libc_free(void*);
-void* malloc(std::size_t n) {
-  CountAlloc();
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t a, std::size_t b) {
-  CountAlloc();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, std::size_t n) {
-  CountAlloc();
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-}
+void AgatCountAllocation(bool from_operator_new) {
+  // operator new's own malloc is counted once, as the operator new.
+  if (t_counting && !from_operator_new) g_loop_allocs.fetch_add(1, std::memory_order_relaxed);
+#if defined(AGAT_SANITIZE)
+  if (t_counting && from_operator_new) g_loop_allocs.fetch_add(1, std::memory_order_relaxed);
 #endif
+}
+#include "counting_allocator.hpp"
 
 namespace {
 
@@ -216,19 +179,7 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
   });
 
   // Real-time setup (best effort, said aloud).
-  bool rt_ok = true;
-  if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
-    std::fprintf(stderr, "agat-fw: warning: mlockall failed (%s): page faults may delay the loop\n",
-                 std::strerror(errno));
-    rt_ok = false;
-  }
-  sched_param sp{};
-  sp.sched_priority = o.priority;
-  if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0) {
-    std::fprintf(stderr, "agat-fw: warning: SCHED_FIFO priority %d not permitted: running at normal priority\n",
-                 o.priority);
-    rt_ok = false;
-  }
+  const bool rt_ok = o.lockstep ? false : hal::EnterRealtime("agat-fw", o.priority, true);
   const auto period_ns = static_cast<std::uint64_t>(std::llround(1e9 / s.rate_hz));
   std::fprintf(stderr, "agat-fw: %s on %s, %d drives, %g Hz, %s%s, %lld steps\n", s.name.c_str(), o.can.c_str(), N,
                s.rate_hz, o.lockstep ? "lockstep" : "real time",
@@ -244,7 +195,7 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
   // ---- the control loop: no allocation from here ----
   t_counting = true;
   hal::PosixPeriodicTimer timer;
-  timer.Start(static_cast<std::uint32_t>(period_ns / 1000U));
+  timer.Start(static_cast<std::uint32_t>(period_ns / 1000U), 1);  // late: skip, never burst
   while (true) {
     double late_us = 0.0;
     if (!o.lockstep) {

@@ -71,3 +71,19 @@ template class ControlStep<double, 2, 1>;
 template class ControlStep<double, 4, 2>;
 template class PositionUnwrapper<float>;
 }  // namespace fw
+
+// The drives, the supervisor and the firmware node: the MCU runs float.
+#include "fw/firmware_node.hpp"
+#include "fw/mit_drive_set.hpp"
+#include "fw/supervisor.hpp"
+namespace fw {
+template struct SupervisorConfig<float>;
+template struct SupervisorConfig<double>;
+template class MitDriveSet<float, 2>;
+template class MitDriveSet<double, 2>;
+template class MitDriveSet<double, 4>;
+template class FirmwareNode<float, 2, 1>;
+template class FirmwareNode<double, 2, 1>;
+template class FirmwareNode<double, 3, 1>;
+template class FirmwareNode<double, 4, 2>;
+}  // namespace fw

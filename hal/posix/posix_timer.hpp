@@ -18,12 +18,19 @@ class PosixMonotonicClock final : public MonotonicClock {
 
 class PosixPeriodicTimer final : public PeriodicTimer {
  public:
-  void Start(std::uint32_t period_us) override;
+  void Start(std::uint32_t period_us, std::uint32_t max_late_periods) override;
   TimerTick WaitNext() override;
 
  private:
   std::uint64_t period_ns_ = 1000000;
   std::uint64_t next_ns_ = 0;
+  std::uint64_t max_late_ns_ = 10000000;
 };
+
+// Best-effort real-time setup of the calling thread: mlockall (not in
+// sanitizer builds, whose shadow memory cannot be locked) and SCHED_FIFO at
+// `priority`. Prints a warning naming `who` for what was not permitted.
+// Returns true when both took effect. Call at start-up, not in the loop.
+bool EnterRealtime(const char* who, int priority, bool lock_memory);
 
 }  // namespace hal

@@ -18,13 +18,9 @@
 // (one row per period) and events.log, committed to DIR when it stops.
 #include <CLI/CLI.hpp>
 
-#include <pthread.h>
-#include <sched.h>
 #include <signal.h>
-#include <sys/mman.h>
 #include <time.h>
 
-#include <cerrno>
 #include <cstring>
 
 #include <atomic>
@@ -123,18 +119,8 @@ int Run(const Options& o) {
     }
   };
 
-  if (!o.lockstep) {
-    // The plant stands in for hardware: other processes must not starve it.
-    if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
-      std::fprintf(stderr, "agat-plant: warning: mlockall failed (%s)\n", std::strerror(errno));
-    }
-    sched_param sp{};
-    sp.sched_priority = o.priority;
-    if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0) {
-      std::fprintf(stderr, "agat-plant: warning: SCHED_FIFO priority %d not permitted: normal priority\n",
-                   o.priority);
-    }
-  }
+  // The plant stands in for hardware: other processes must not starve it.
+  if (!o.lockstep) hal::EnterRealtime("agat-plant", o.priority, true);
   std::fprintf(stderr, "agat-plant: %s on %s, %d drives (motor ids 1..%d), %s, drive timeout %g ms\n",
                s.name.c_str(), o.can.c_str(), n, n, o.lockstep ? "lockstep" : "real time", o.drive_timeout_ms);
   const unsigned all = (1U << n) - 1U;
@@ -145,7 +131,7 @@ int Run(const Options& o) {
   bool started = false;  // real time: a frame has arrived, the plant runs
   const double period_s = 1.0 / s.rate_hz;
   hal::PosixPeriodicTimer timer;
-  timer.Start(static_cast<std::uint32_t>(std::llround(period_s * 1e6)));
+  timer.Start(static_cast<std::uint32_t>(std::llround(period_s * 1e6)), 10);  // catch up on short stalls
   std::string stop = "signal";
 
   while (!g_stop.load()) {

@@ -208,7 +208,54 @@ else
   result sigterm_disarms FAIL "exit $term_rc, signal $sig, node $tstate, last row '$last_row', exits $exits, torque $last_tau"
 fi
 
-# ---- 7. SIGKILL the firmware: the plant's drive timeout zeroes the torque ----
+# ---- 7. supervisor faults over vcan (issue #5): a frozen encoder, replies
+# of the wrong length, and junk frames injected with cansend ----
+SUP=$SC/seed-fig3-stabilise-realistic.yaml  # the same run under the supervisor
+fault_run() {  # name plant-fault-args... ; sets FR_RC, FR_FAULT, FR_TAU
+  name=$1; shift
+  d=$OUT/$name; mkdir -p "$d"
+  start_plant "$d" --config "$SUP" --log "$d/plant" --idle-exit-s 2 "$@"
+  agat-fw --can vcan0 --config "$SUP" --duration-s 6 --log "$d/fw" > "$d/fw_stats.json" 2> "$d/fw.stderr"
+  FR_RC=$?
+  wait $PLANT_PID
+  FR_FAULT=$(json_get "$d/fw_stats.json" fault_name)
+  FR_TAU=$(tail -1 "$d/plant/plant_log.csv" | awk -F, '{ print ($8 == 0 && $9 == 0) ? "zero" : "nonzero" }')
+}
+fault_run vcan_frozen_encoder --fault freeze_motor=1 --fault from_s=2
+if [ $FR_RC -eq 3 ] && [ "$FR_FAULT" = stale_feedback ] && [ "$FR_TAU" = zero ]; then
+  result vcan_frozen_encoder PASS "agat-plant froze motor 1's replies at 2 s: fault stale_feedback, exit 3, torque zero"
+else
+  result vcan_frozen_encoder FAIL "exit $FR_RC, fault '$FR_FAULT', plant torque $FR_TAU"
+fi
+fault_run vcan_wrong_length --fault wrong_length=1 --fault from_s=2
+if [ $FR_RC -eq 3 ] && [ "$FR_FAULT" = feedback_timeout ] && [ "$FR_TAU" = zero ]; then
+  result vcan_wrong_length PASS "replies cut to 5 bytes from 2 s: never used, fault feedback_timeout, torque zero"
+else
+  result vcan_wrong_length FAIL "exit $FR_RC, fault '$FR_FAULT', plant torque $FR_TAU"
+fi
+# Junk on the firmware's own ID (short frames, replies naming motor 9) during
+# a normal run: counted and ignored, no fault.
+d=$OUT/vcan_junk_frames; mkdir -p "$d"
+start_plant "$d" --config "$SUP" --log "$d/plant" --idle-exit-s 2
+agat-fw --can vcan0 --config "$SUP" --duration-s 12 --log "$d/fw" > "$d/fw_stats.json" 2> "$d/fw.stderr" &
+fw_pid=$!
+sleep 1
+i=0
+while [ $i -lt 5 ]; do  # each cansend is a process start: slow under emulation
+  cansend vcan0 000#0102; cansend vcan0 000#097FFF7FF7FF; i=$((i + 1))
+done
+echo "junk frames sent at $(now_s) s"
+wait $fw_pid; junk_rc=$?
+wait $PLANT_PID
+wl=$(json_get "$d/fw_stats.json" rx_wrong_length); um=$(json_get "$d/fw_stats.json" rx_unknown_motor)
+jstate=$(json_get "$d/fw_stats.json" node_state)
+if [ $junk_rc -eq 0 ] && [ "$jstate" = disabled ] && [ "$wl" = 5 ] && [ "$um" = 5 ]; then
+  result vcan_junk_frames PASS "5 short frames and 5 replies from motor 9 on ID 0: counted ($wl, $um), ignored, run completed"
+else
+  result vcan_junk_frames FAIL "exit $junk_rc, state $jstate, wrong length $wl, unknown motor $um"
+fi
+
+# ---- 8. SIGKILL the firmware: the plant's drive timeout zeroes the torque ----
 d=$OUT/sigkill; mkdir -p "$d"
 start_plant "$d" --config "$STAB" --log "$d/plant" --drive-timeout-ms 50 --idle-exit-s 1
 agat-fw --can vcan0 --config "$STAB" --duration-s 10 > /dev/null 2> "$d/fw.stderr" &

@@ -110,7 +110,7 @@ else
 fi
 
 # ---- every test must have reported ----
-expected="socketcan_port lockstep_identical realtime_10s cangen_flood enter_reply_recorded sigterm_disarms sigkill_drive_timeout
+expected="socketcan_port lockstep_identical realtime_10s cangen_flood enter_reply_recorded sigterm_disarms vcan_frozen_encoder vcan_wrong_length vcan_junk_frames sigkill_drive_timeout
 python_can_commands python_can_enter_reply"
 missing=0
 echo "== vcan group results ($mode):"

@@ -424,15 +424,19 @@ class FirmwareNode {
     rec_.sent_torque = true;
   }
 
+  // Records the first fault only: what was raised, when, and the values.
+  void NoteFault(FaultCode code, int joint, Scalar value, Scalar threshold) {
+    if (code == FaultCode::kNone || fault_.code != FaultCode::kNone) return;
+    fault_.code = code;
+    fault_.cycle = rec_.cycle;
+    fault_.k = state_ == NodeState::kRunning ? k_ : -1;
+    fault_.joint = joint;
+    fault_.value = value;
+    fault_.threshold = threshold;
+  }
+
   void Latch(FaultCode code, int joint, Scalar value, Scalar threshold) {
-    if (fault_.code == FaultCode::kNone) {
-      fault_.code = code;
-      fault_.cycle = rec_.cycle;
-      fault_.k = state_ == NodeState::kRunning ? k_ : -1;
-      fault_.joint = joint;
-      fault_.value = value;
-      fault_.threshold = threshold;
-    }
+    NoteFault(code, joint, value, threshold);
     if (code != FaultCode::kNone) {
       state_ = NodeState::kFault;
       finished_ = true;
@@ -441,14 +445,7 @@ class FirmwareNode {
 
   // Enters safe stop for `why` (kNone: a normal stop) and runs its first cycle.
   int BeginStop(FaultCode why, int joint, Scalar value, Scalar threshold, Frames* out) {
-    if (why != FaultCode::kNone && fault_.code == FaultCode::kNone) {
-      fault_.code = why;
-      fault_.cycle = rec_.cycle;
-      fault_.k = state_ == NodeState::kRunning ? k_ : -1;
-      fault_.joint = joint;
-      fault_.value = value;
-      fault_.threshold = threshold;
-    }
+    NoteFault(why, joint, value, threshold);
     const bool was_running = state_ == NodeState::kRunning;
     state_ = NodeState::kSafeStop;
     phase_ = 0;

@@ -18,10 +18,13 @@ struct TimerTick {
 class PeriodicTimer {
  public:
   virtual ~PeriodicTimer() = default;
-  // Starts the schedule: the first deadline is one period from now.
-  virtual void Start(std::uint32_t period_us) = 0;
-  // Sleeps until the next deadline. Far behind (more than 10 periods), the
-  // schedule is re-anchored to now rather than bursting to catch up.
+  // Starts the schedule: the first deadline is one period from now. A wake-up
+  // more than `max_late_periods` late re-anchors the schedule to now instead
+  // of bursting through the missed periods: 1 for a control loop (a late
+  // cycle must not be followed by back-to-back ones on stale feedback), more
+  // for a plant emulator that should keep its simulated time.
+  virtual void Start(std::uint32_t period_us, std::uint32_t max_late_periods) = 0;
+  // Sleeps until the next deadline.
   virtual TimerTick WaitNext() = 0;
 };
 

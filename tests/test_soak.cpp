@@ -1,0 +1,169 @@
+// The lockstep soak (issue #5): 10^6 periods of the firmware node against the
+// emulated drives with random mild faults (dropped, duplicated, reordered and
+// corrupted replies, foreign frames, isolated overruns and bus errors). It
+// holds: no crash, no allocation inside the node (operator new and malloc
+// counted around every node call), every torque within the limit, and every
+// latched fault explained by an injected fault just before it. After a
+// fault the node is cleared and armed again, as an operator would.
+#include <catch2/catch.hpp>
+
+#include <atomic>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <vector>
+
+#include "fw/firmware_node.hpp"
+#include "fw/mit_protocol.hpp"
+#include "sim/control_setup.hpp"
+#include "sim/fault_injection.hpp"
+#include "sim/plant_node.hpp"
+#include "sim/scenario.hpp"
+#include "sim/sil.hpp"
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocs{0};
+}  // namespace
+// Every allocation once: operator new under the sanitizers, malloc otherwise.
+void AgatCountAllocation(bool from_operator_new) {
+#if defined(AGAT_SANITIZE)
+  const bool count = from_operator_new;
+#else
+  const bool count = !from_operator_new;
+#endif
+  if (count && g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1);
+}
+#include "counting_allocator.hpp"
+
+namespace {
+const char* kSoak = R"(
+name: soak
+plant: {m1: 0.25, m2: 0.2, l1: 0.5, l2: 0.5}
+initial: {q1: 0.0, dq1: -1.0, q2: -1.5707963267948966, dq2: 2.0}
+reference: {kind: constant, value: 0.0}
+gains: {Kp: 3.0, Fd: [-1.5, -2.0], P: [2.0, 1.5]}
+loop: {rate_hz: 1000, delay_steps: 0, substeps: 1}
+duration_s: 1000.0
+limits: {torque_Nm: 12.0, dq1_rad_s: 22.5}
+sensing: drive
+supervisor: true
+faults: {drop: 0.002, duplicate: 0.002, reorder: 0.002, corrupt: 0.0005, foreign_per_period: 1,
+         bus_errors: 0.001, overrun: 0.001, seed: 42}
+)";
+}  // namespace
+
+TEST_CASE("soak: 10^6 lockstep periods with random mild faults", "[soak][supervisor]") {
+  const sim::Scenario s = sim::ParseScenario(kSoak, "soak");
+  using Node = fw::FirmwareNode<double, 2, 1>;
+  fw::ControlStep<double, 2, 1> control;
+  REQUIRE(sim::InitControlStep<2, 1>(s, &control) == fw::ErrorCode::kOk);
+  auto node = std::make_unique<Node>();
+  REQUIRE(node->Init(control, fw::MitDriveConfig<double, 2>{}, sim::NodeTimingOf(s), sim::SupervisorConfigOf(s)) ==
+          fw::ErrorCode::kOk);
+  sim::FaultInjector injector(s.faults);
+  std::unique_ptr<sim::PlantNode> plant = sim::PlantNode::Create(s, sim::PlantNodeOptions{});
+  const auto pr = fw::DriveProfile<double>::Ak80_6();
+
+  std::vector<fw::CanFrame> to_node, to_plant, replies;
+  to_node.reserve(64);
+  Node::Frames out{};
+  long periods = 0, runs = 0, faults = 0, unexplained = 0, over_limit = 0;
+  long last_corruption = -1000, last_drop = -1000, last_overrun = -1000, last_bus_error = -1000;
+  sim::FaultInjector::Counts prev{};
+  long corruption_before = -1000, drop_before = -1000, fault_period = -1;
+  long since_corrupt_at_fault = 0, since_drop_at_fault = 0, since_overrun_at_fault = 0, since_bus_error_at_fault = 0;
+  std::vector<int> codes;
+  node->Start();
+  ++runs;
+  const long kPeriods = 1000000;
+  for (periods = 0; periods < kPeriods; ++periods) {
+    const double t = static_cast<double>(periods) / s.rate_hz;
+    const fw::BusReport report = injector.Report(t);
+    if (report.overrun) last_overrun = periods;
+    if (report.bus_errors > 0) last_bus_error = periods;
+    g_counting = true;
+    for (const fw::CanFrame& f : to_node) node->Receive(f);
+    node->Report(report);
+    const int n = node->Cycle(&out);
+    g_counting = false;
+    to_node.clear();
+    replies.clear();
+    for (int i = 0; i < n; ++i) {
+      const fw::CanFrame& f = out[static_cast<std::size_t>(i)];
+      fw::mit::Special w{};
+      if (fw::mit::DecodeSpecial(f, &w) != fw::mit::DecodeStatus::kOk) {
+        fw::mit::Command<double> c;
+        fw::mit::DecodeCommand(f, static_cast<std::uint8_t>(f.id), pr, &c);
+        if (std::fabs(c.t_ff_Nm) > 12.0) ++over_limit;
+      }
+      plant->OnFrame(f, t, &replies);
+    }
+    injector.Replies(t, replies, &to_node);
+    const auto& c = injector.counts();
+    if (c.corrupted != prev.corrupted || c.shortened != prev.shortened) last_corruption = periods;
+    if (c.dropped != prev.dropped) last_drop = periods;
+    prev = c;
+    if (node->fault().code != fw::FaultCode::kNone && fault_period < 0) {
+      // Raised in this period's Cycle: the causes seen so far are what explain it.
+      fault_period = periods;
+      since_corrupt_at_fault = periods - corruption_before;
+      since_drop_at_fault = periods - drop_before;
+      since_overrun_at_fault = periods - last_overrun;
+      since_bus_error_at_fault = periods - last_bus_error;
+    }
+    corruption_before = last_corruption;
+    drop_before = last_drop;
+    if (node->Finished()) {
+      if (node->state() == fw::NodeState::kFault) {
+        ++faults;
+        const fw::FaultCode code = node->fault().code;
+        codes.push_back(static_cast<int>(code));
+        // Explained: a corrupted reply within the last 3 periods (a jump, a
+        // saturated or implausible value, an overspeed reading), dropped
+        // replies within the feedback timeout, or the persistence of the
+        // injected overruns / bus errors.
+        // The replies a cycle reads were produced in the period before it.
+        bool ok = false;
+        switch (code) {
+          case fw::FaultCode::kImplausibleJump:  // a corrupted position, 3 in a row at most
+          case fw::FaultCode::kEncoderSaturated:
+          case fw::FaultCode::kOverspeed:        // a corrupted velocity reading
+          case fw::FaultCode::kTravelLimit:
+            ok = since_corrupt_at_fault <= 3;
+            break;
+          case fw::FaultCode::kFeedbackTimeout:  // replies lost or made unusable
+            ok = since_drop_at_fault <= 21 || since_corrupt_at_fault <= 21;
+            break;
+          case fw::FaultCode::kOverruns:
+            ok = since_overrun_at_fault <= 1;
+            break;
+          case fw::FaultCode::kBusErrors:
+            ok = since_bus_error_at_fault <= 1;
+            break;
+          default:
+            ok = false;
+        }
+        if (!ok) {
+          ++unexplained;
+          UNSCOPED_INFO("unexplained fault " << fw::FaultName(code) << " at period " << fault_period << ", value "
+                                             << node->fault().value << ", threshold " << node->fault().threshold);
+        }
+        REQUIRE(node->Clear());
+      }
+      fault_period = -1;
+      plant = sim::PlantNode::Create(s, sim::PlantNodeOptions{});  // a fresh arm
+      node->Start();
+      ++runs;
+    }
+  }
+  INFO("periods " << periods << ", runs " << runs << ", faults " << faults);
+  CHECK(g_allocs.load() == 0);
+  CHECK(over_limit == 0);
+  CHECK(unexplained == 0);
+  // The mild faults are mostly absorbed: most of the time is spent running.
+  CHECK(runs < 200);
+  WARN("soak: " << periods << " periods, " << runs << " runs, " << faults << " latched faults, "
+                << injector.counts().dropped << " replies dropped, " << injector.counts().corrupted
+                << " corrupted, " << injector.counts().duplicated << " duplicated");
+}

@@ -162,6 +162,13 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
   }
   using Ring = fwlinux::SpscRing<LogItem<N, L>, 8192>;
   auto ring = std::make_unique<Ring>();
+  {  // touch every slot before the real-time phase (and before the log thread exists)
+    LogItem<N, L> item;
+    for (std::size_t i = 0; i < 8192; ++i) {
+      ring->Push(item);
+      ring->Pop(&item);
+    }
+  }
   std::atomic<bool> loop_done{false};
   std::thread writer([&] {
     LogItem<N, L> item;
@@ -186,6 +193,27 @@ int RunTyped(const Options& o, const sim::Scenario& s) {
                o.lockstep ? "" : (rt_ok ? " (SCHED_FIFO, mlockall)" : " (not real-time scheduled)"),
                static_cast<long long>(timing.run_steps + 1));
 
+  // Warm-up before the real-time phase: run a scratch copy of the node
+  // through arming and 200 running periods on synthetic replies, format its
+  // log lines, so that the loop's first periods do not pay for first-touch
+  // page faults (no mlockall under the sanitizers) or, in an emulator, for
+  // translating code never run before.
+  {
+    auto scratch = std::make_unique<Node>(*node);
+    const auto& pr = scratch->drives().config().profile;
+    typename Node::Frames wf{};
+    scratch->Start();
+    std::string sink;
+    for (int c = 0; c < 200; ++c) {
+      for (int j = 0; j < N; ++j) {
+        scratch->Receive(fw::mit::EncodeReply(scratch->drives().config().master_id,
+                                              scratch->drives().MotorId(j), 0.01 * c, 0.1, 0.0, pr));
+      }
+      scratch->Report(fw::BusReport{});
+      scratch->Cycle(&wf);
+      sink = sim::FwLogLine<N, L>(scratch->record(), 0.0);
+    }
+  }
   auto hist = std::make_unique<LatenessHistogram>();
   LoopStats st;
   typename Node::Frames out{};

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "fw/mit_protocol.hpp"
 #include "sim/outputs.hpp"
 #include "sim/plant_node.hpp"
 #include "sim/scenario.hpp"
@@ -130,6 +131,31 @@ int Run(const Options& o) {
   double last_frame_s = MonotonicSeconds();
   bool started = false;  // real time: a frame has arrived, the plant runs
   const double period_s = 1.0 / s.rate_hz;
+  // Warm-up: a scratch plant through enter motor mode and 200 periods of
+  // commands, with its log lines formatted, so that the first real periods do
+  // not pay for first-touch page faults or (in an emulator) code translation.
+  {
+    std::unique_ptr<sim::PlantNode> scratch = sim::PlantNode::Create(s, po);
+    std::string sink;
+    scratch->on_step = [&sink, n](const sim::PlantStepRecord& r) { sink = sim::PlantLogLine(r, n); };
+    std::vector<fw::CanFrame> out;
+    const auto pr = fw::DriveProfile<double>::Ak80_6();
+    for (int i = 1; i <= n; ++i) {
+      scratch->OnFrame(fw::mit::EncodeSpecial(static_cast<std::uint8_t>(i), fw::mit::Special::kEnterMotorMode), 0.0,
+                       &out);
+    }
+    for (int c = 0; c < 200; ++c) {
+      for (int i = 1; i <= n; ++i) {
+        scratch->OnFrame(fw::mit::EncodeCommand(static_cast<std::uint8_t>(i), fw::mit::TorqueCommand(0.0), pr),
+                         1e-3 * c, &out);
+      }
+      if (!o.lockstep) scratch->AdvancePeriod(1e-3 * c);
+      sim::FaultInjector dry(sim::FaultSpec{});
+      std::vector<fw::CanFrame> delivered_dry;
+      dry.Replies(0.0, out, &delivered_dry);
+      out.clear();
+    }
+  }
   hal::PosixPeriodicTimer timer;
   timer.Start(static_cast<std::uint32_t>(std::llround(period_s * 1e6)), 10);  // catch up on short stalls
   std::string stop = "signal";

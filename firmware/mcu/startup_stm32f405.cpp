@@ -93,7 +93,7 @@ extern "C" {
 // Naked so that no compiler-generated code (which could use the FPU
 // registers) runs before CPACR is written. CPACR = 0xE000ED88; bits 20-23
 // are CP10 and CP11, 0b11 each = full access (Cortex-M4 Devices Generic User
-// Guide, 4.6.1). DSB/ISB make the new access rights visible before the next
+// Guide, 4.6.1). DSB/ISB make the changed access rights visible before the next
 // instruction.
 __attribute__((naked, noreturn)) void Reset_Handler() {
   asm volatile(

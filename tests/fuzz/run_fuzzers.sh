@@ -33,7 +33,7 @@ for t in frames supervisor; do
   mkdir -p "$out/corpus_$t"
   echo "== fuzz_$t: $runs inputs"
   start=$(date +%s)
-  "$out/fuzz_$t" -runs="$runs" -seed=1 -max_len=2048 -print_final_stats=1 "$out/corpus_$t" > "$out/fuzz_$t.log" 2>&1 || {
+  "$out/fuzz_$t" -runs="$runs" -seed=1 -max_len=2048 -print_final_stats=1 -artifact_prefix="$out/" "$out/corpus_$t" > "$out/fuzz_$t.log" 2>&1 || {
     tail -40 "$out/fuzz_$t.log"; echo "== fuzz_$t: FINDING (see $out/fuzz_$t.log)"; exit 1; }
   grep -E "stat::number_of_executed_units|cov:" "$out/fuzz_$t.log" | tail -2
   echo "== fuzz_$t: no finding in $runs inputs, $(( $(date +%s) - start )) s"

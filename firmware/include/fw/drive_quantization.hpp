@@ -80,7 +80,7 @@ inline Scalar WrapToField(const DriveField<Scalar>& f, Scalar x) {
   return f.min + r;
 }
 
-// Recovers a continuous position from the wrapped one: each new sample is
+// Recovers a continuous position from the wrapped one: each sample is
 // moved by whole spans to within half a span of the previous estimate.
 // Correct while the true motion between two samples is under half a span.
 template <typename Scalar>

@@ -2,11 +2,16 @@
 // in-process SIL (the firmware node, the emulated AK80-6 drives, the fault
 // injector) and, where the condition lives in the node itself, on the node
 // directly. Each asserts the fault code, that the reaction came within its
-// bound in periods, and that the applied torque never exceeded the limit.
+// bound in periods, that the applied torque never exceeded the limit, and
+// that nothing allocated inside the node: operator new and malloc are
+// counted around every call into it (the runner's NodeCallProbe, or InNode
+// below), not around the test's own bookkeeping.
 // The seed's rotating scenarios (realistic flavour): which way each ends.
 #include <catch2/catch.hpp>
 
+#include <atomic>
 #include <cmath>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -18,6 +23,41 @@
 #include "sim/sil.hpp"
 
 namespace {
+std::atomic<bool> g_in_node{false};
+std::atomic<long> g_node_allocs{0};
+}  // namespace
+// Every allocation once: operator new under the sanitizers, malloc otherwise.
+void AgatCountAllocation(bool from_operator_new) {
+#if defined(AGAT_SANITIZE)
+  const bool count = from_operator_new;
+#else
+  const bool count = !from_operator_new;
+#endif
+  if (count && g_in_node.load(std::memory_order_relaxed)) g_node_allocs.fetch_add(1);
+}
+#include "counting_allocator.hpp"
+
+namespace {
+
+class AllocationProbe : public sim::NodeCallProbe {
+ public:
+  void Enter() override {
+    g_in_node.store(true);
+    ++calls;
+  }
+  void Leave() override { g_in_node.store(false); }
+  long calls = 0;
+};
+
+// One direct call into the node, with allocations counted.
+template <typename F>
+auto InNode(F&& f) -> decltype(f()) {
+  struct Scope {
+    Scope() { g_in_node.store(true); }
+    ~Scope() { g_in_node.store(false); }
+  } scope;
+  return f();
+}
 
 const char* kBase = R"(
 name: supervisor-test
@@ -67,9 +107,14 @@ Outcome RunWith(const sim::Scenario& s, std::vector<std::pair<std::string, std::
   o.sink.limit_ = limit;
   sim::InProcOptions opt;
   opt.faults = std::move(faults);
+  AllocationProbe probe;
+  opt.node_probe = &probe;
+  const long allocs_before = g_node_allocs.load();
   o.r = sim::RunInProc(s, &o.sink, opt);
   CHECK(o.sink.finite_);
   CHECK(o.sink.max_u_ <= limit + 1e-9);
+  CHECK(probe.calls > o.sink.rows_);              // the probe saw every node call
+  CHECK(g_node_allocs.load() - allocs_before == 0);  // and none allocated
   return o;
 }
 
@@ -235,15 +280,17 @@ std::unique_ptr<Node> ArmedNode(const sim::Scenario& s) {
   auto node = std::make_unique<Node>();
   REQUIRE(node->Init(control, fw::MitDriveConfig<double, 2>{}, sim::NodeTimingOf(s), sim::SupervisorConfigOf(s),
                      true) == fw::ErrorCode::kOk);
-  node->Start();
+  InNode([&] { node->Start(); });
   Node::Frames out{};
-  node->Cycle(&out);
+  InNode([&] { return node->Cycle(&out); });
   return node;
 }
 void Feed(Node* node, double q1, double q2) {
   const auto pr = fw::DriveProfile<double>::Ak80_6();
-  node->Receive(fw::mit::EncodeReply(0, 1, q1, 0.0, 0.0, pr));
-  node->Receive(fw::mit::EncodeReply(0, 2, q2, 0.0, 0.0, pr));
+  const fw::CanFrame a = fw::mit::EncodeReply(0, 1, q1, 0.0, 0.0, pr);
+  const fw::CanFrame b = fw::mit::EncodeReply(0, 2, q2, 0.0, 0.0, pr);
+  InNode([&] { return node->Receive(a); });
+  InNode([&] { return node->Receive(b); });
 }
 }  // namespace
 
@@ -255,8 +302,10 @@ TEST_CASE("12b. a full transmit queue: counted, 10 periods in a row latch", "[su
     Feed(node.get(), 0.0, 0.1 * 0);
     fw::BusReport r;
     r.tx_full = 1;
-    node->Report(r);
-    node->Cycle(&out);
+    InNode([&] {
+      node->Report(r);
+      return node->Cycle(&out);
+    });
     if (node->state() == fw::NodeState::kRunning) {
       CHECK((node->record().limit_flags & fw::LimitBit(fw::LimitCode::kTxFull)) != 0U);
     }
@@ -265,43 +314,71 @@ TEST_CASE("12b. a full transmit queue: counted, 10 periods in a row latch", "[su
   }
   CHECK(node->fault().code == fw::FaultCode::kTxFull);
   CHECK(node->fault().k == 9);  // the 10th running period
+  CHECK(g_node_allocs.load() == 0);
 }
 
-TEST_CASE("15. a watchdog reset latches until cleared; clear returns to disabled only", "[supervisor][node]") {
+TEST_CASE("15. a watchdog reset: zero torque and exit motor mode first, then latched until cleared",
+          "[supervisor][node]") {
   const sim::Scenario s = Base();
   fw::ControlStep<double, 2, 1> control;
   REQUIRE(sim::InitControlStep<2, 1>(s, &control) == fw::ErrorCode::kOk);
   Node node;
   REQUIRE(node.Init(control, fw::MitDriveConfig<double, 2>{}, sim::NodeTimingOf(s), sim::SupervisorConfigOf(s)) ==
           fw::ErrorCode::kOk);
-  node.LatchWatchdogReset();
+  InNode([&] { node.LatchWatchdogReset(); });
+  CHECK(node.fault().code == fw::FaultCode::kWatchdogReset);
+  InNode([&] { node.Start(); });  // refused: not disabled
+  CHECK(node.state() == fw::NodeState::kSafeStop);
+  CHECK_FALSE(node.Clear());  // not before the drives are safe
+  const auto pr = fw::DriveProfile<double>::Ak80_6();
+  Node::Frames out{};
+  // Cycle 1: zero torque to every drive (the passive joint's too).
+  REQUIRE(InNode([&] { return node.Cycle(&out); }) == 2);
+  for (int i = 0; i < 2; ++i) {
+    fw::mit::Command<double> c;
+    REQUIRE(fw::mit::DecodeCommand(out[static_cast<std::size_t>(i)], static_cast<std::uint8_t>(i + 1), pr, &c) ==
+            fw::mit::DecodeStatus::kOk);
+    CHECK(c.t_ff_Nm == Approx(0.0).margin(0.003));
+    CHECK(c.kp == 0.0);
+    CHECK(c.kd == 0.0);
+  }
+  // Cycle 2: exit motor mode on every drive.
+  REQUIRE(InNode([&] { return node.Cycle(&out); }) == 2);
+  for (int i = 0; i < 2; ++i) {
+    fw::mit::Special w{};
+    CHECK(out[static_cast<std::size_t>(i)].id == static_cast<std::uint32_t>(i + 1));
+    CHECK(fw::mit::DecodeSpecial(out[static_cast<std::size_t>(i)], &w) == fw::mit::DecodeStatus::kOk);
+    CHECK(w == fw::mit::Special::kExitMotorMode);
+  }
   CHECK(node.state() == fw::NodeState::kFault);
   CHECK(node.fault().code == fw::FaultCode::kWatchdogReset);
-  node.Start();  // refused: a fault must be cleared first
+  CHECK(node.Finished());
+  InNode([&] { node.Start(); });  // refused: a fault must be cleared first
   CHECK(node.state() == fw::NodeState::kFault);
-  Node::Frames out{};
-  CHECK(node.Cycle(&out) == 0);  // nothing is sent
+  CHECK(InNode([&] { return node.Cycle(&out); }) == 0);  // nothing more is sent
   CHECK(node.Clear());
   CHECK(node.state() == fw::NodeState::kDisabled);
   CHECK_FALSE(node.Clear());
-  node.Start();
+  InNode([&] { node.Start(); });
   CHECK(node.state() == fw::NodeState::kArming);
+  CHECK(g_node_allocs.load() == 0);
 }
 
 TEST_CASE("the safe stop brakes with -kd dq, bounded, then zero torque, then exit motor mode", "[supervisor][node]") {
   auto node = ArmedNode(Base());
   Node::Frames out{};
   const auto pr = fw::DriveProfile<double>::Ak80_6();
-  node->Receive(fw::mit::EncodeReply(0, 1, 0.0, 0.0, 0.0, pr));
-  node->Receive(fw::mit::EncodeReply(0, 2, 0.0, 0.0, 0.0, pr));
-  node->Cycle(&out);
+  Feed(node.get(), 0.0, 0.0);
+  InNode([&] { return node->Cycle(&out); });
   REQUIRE(node->state() == fw::NodeState::kRunning);
-  node->RequestStop();
+  InNode([&] { node->RequestStop(); });
   const double speeds[] = {-10.0, -6.0, -3.0, -1.0, -0.2};
   for (double v : speeds) {
-    node->Receive(fw::mit::EncodeReply(0, 1, 0.0, v, 0.0, pr));
-    node->Receive(fw::mit::EncodeReply(0, 2, 0.0, 0.0, 0.0, pr));
-    REQUIRE(node->Cycle(&out) == 2);
+    const fw::CanFrame a = fw::mit::EncodeReply(0, 1, 0.0, v, 0.0, pr);
+    const fw::CanFrame b = fw::mit::EncodeReply(0, 2, 0.0, 0.0, 0.0, pr);
+    InNode([&] { return node->Receive(a); });
+    InNode([&] { return node->Receive(b); });
+    REQUIRE(InNode([&] { return node->Cycle(&out); }) == 2);
     fw::mit::Command<double> c;
     fw::mit::DecodeCommand(out[0], 1, pr, &c);
     if (std::fabs(v) >= 0.5) {
@@ -311,9 +388,20 @@ TEST_CASE("the safe stop brakes with -kd dq, bounded, then zero torque, then exi
       CHECK(c.t_ff_Nm == Approx(0.0).margin(0.003));  // slow enough: zero torque
     }
   }
-  REQUIRE(node->Cycle(&out) == 2);
+  REQUIRE(InNode([&] { return node->Cycle(&out); }) == 2);
   fw::mit::Special w{};
   CHECK(fw::mit::DecodeSpecial(out[0], &w) == fw::mit::DecodeStatus::kOk);
   CHECK(w == fw::mit::Special::kExitMotorMode);
   CHECK(node->state() == fw::NodeState::kDisabled);
+  CHECK(g_node_allocs.load() == 0);
+}
+
+TEST_CASE("the allocation count inside the node is live: an allocation there is seen", "[supervisor][node]") {
+  const long before = g_node_allocs.load();
+  InNode([&] {
+    auto p = std::make_unique<int>(7);
+    return *p;
+  });
+  CHECK(g_node_allocs.load() - before == 1);
+  g_node_allocs.fetch_sub(1);  // the other tests expect none
 }

@@ -102,6 +102,22 @@ class LineFile {
   std::FILE* f_ = nullptr;
 };
 
+// Brackets one call into the node for the probe.
+class ProbeScope {
+ public:
+  explicit ProbeScope(NodeCallProbe* probe) : probe_(probe) {
+    if (probe_ != nullptr) probe_->Enter();
+  }
+  ~ProbeScope() {
+    if (probe_ != nullptr) probe_->Leave();
+  }
+  ProbeScope(const ProbeScope&) = delete;
+  ProbeScope& operator=(const ProbeScope&) = delete;
+
+ private:
+  NodeCallProbe* probe_;
+};
+
 template <int N, int L>
 RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& options) {
   fw::ControlStep<double, N, L> control;
@@ -153,7 +169,11 @@ RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& 
   long next_row = 0;
   std::string stop_reason = "duration";
 
-  node->Start();
+  NodeCallProbe* const probe = options.node_probe;
+  {
+    ProbeScope in_node(probe);
+    node->Start();
+  }
   std::vector<fw::CanFrame> replies;
   std::vector<fw::CanFrame> delivered;
   typename fw::FirmwareNode<double, N, L>::Frames out{};
@@ -163,10 +183,18 @@ RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& 
   for (long cycle = 0; cycle < max_cycles && !node->Finished(); ++cycle) {
     bus.SetTimeMicros(static_cast<std::uint64_t>(std::llround(static_cast<double>(cycle) * 1e6 / s.rate_hz)));
     fw::CanFrame f;
-    while (fw_port->Receive(&f) == hal::CanStatus::kOk) node->Receive(f);
+    while (fw_port->Receive(&f) == hal::CanStatus::kOk) {
+      ProbeScope in_node(probe);
+      node->Receive(f);
+    }
     const double t_plant = static_cast<double>(plant->steps()) / s.rate_hz;
-    node->Report(injector.Report(t_plant));
-    const int n = node->Cycle(&out);
+    const fw::BusReport report = injector.Report(t_plant);
+    int n = 0;
+    {
+      ProbeScope in_node(probe);
+      node->Report(report);
+      n = node->Cycle(&out);
+    }
     const auto& rec = node->record();
     fw_log.Line(FwLogLine<N, L>(rec, 0.0));
     for (int i = 0; i < n; ++i) fw_port->Send(out[static_cast<std::size_t>(i)]);

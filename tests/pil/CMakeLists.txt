@@ -50,3 +50,16 @@ target_compile_options(test_decimal_format PRIVATE -Wall -Wextra -Werror)
 # cannot pass a label list ("unit;pil") to the tests it discovers.
 add_test(NAME pil_decimal_format COMMAND test_decimal_format)
 set_tests_properties(pil_decimal_format PROPERTIES LABELS "unit;pil")
+
+# The MCU's boot order, watchdog set-up and supervisor (float) under QEMU,
+# against RM0090's addresses and a host replay in double.
+set(AGAT_PIL_WATCHDOG_ELF "${CMAKE_SOURCE_DIR}/build/cross/firmware/mcu/agat-watchdog-boot.elf"
+    CACHE FILEPATH "PIL image of the boot order and the watchdog: agat-watchdog-boot.elf from the cross build")
+add_executable(pil_watchdog_check pil_watchdog_check.cpp)
+target_link_libraries(pil_watchdog_check PRIVATE agat_core)
+target_include_directories(pil_watchdog_check PRIVATE ${PROJECT_SOURCE_DIR}/firmware/mcu)
+target_compile_options(pil_watchdog_check PRIVATE -Wall -Wextra -Werror)
+add_test(NAME pil_watchdog_boot_qemu
+         COMMAND pil_watchdog_check --elf ${AGAT_PIL_WATCHDOG_ELF} --qemu ${agat_pil_qemu}
+                 --timeout-s ${AGAT_PIL_TIMEOUT_S})
+set_tests_properties(pil_watchdog_boot_qemu PROPERTIES LABELS "pil;cross" TIMEOUT ${agat_pil_ctest_timeout})

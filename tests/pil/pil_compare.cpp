@@ -15,14 +15,10 @@
 // QEMU 7.2 writes semihosting output (no chardev given) to its stderr, so the
 // run merges stderr into what is parsed; record a run the same way:
 //   qemu-system-arm ... -kernel FILE 2>&1 | tee run.log
-#include <sys/wait.h>
-
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <fstream>
 #include <optional>
 #include <sstream>
@@ -31,6 +27,7 @@
 
 #include "fw/agat_law.hpp"
 #include "pil_cases.hpp"
+#include "qemu_run.hpp"
 
 namespace {
 
@@ -85,65 +82,6 @@ Options ParseArgs(int argc, char** argv) {
   return o;
 }
 
-std::string ShellQuote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) {
-    if (c == '\'') {
-      q += "'\\''";
-    } else {
-      q += c;
-    }
-  }
-  return q + "'";
-}
-
-bool FileExists(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return f.good();
-}
-
-struct Run {
-  std::string output;
-  int status = -1;        // QEMU's exit status
-  double wall_s = 0.0;
-  std::string failure;    // why the run itself failed (empty: it ran)
-};
-
-Run RunQemu(const Options& o) {
-  Run run;
-  const std::string cmd = "timeout -k 5 " + std::to_string(o.timeout_s) + " " +
-                          ShellQuote(o.qemu) +
-                          " -M netduinoplus2 -nographic"
-                          " -semihosting-config enable=on,target=native -kernel " +
-                          ShellQuote(o.elf) + " </dev/null 2>&1";
-  std::printf("pil_compare: running %s\n", cmd.c_str());
-  std::fflush(stdout);
-  const auto t0 = std::chrono::steady_clock::now();
-  FILE* pipe = popen(cmd.c_str(), "r");
-  if (pipe == nullptr) {
-    run.failure = std::string("popen failed: ") + std::strerror(errno);
-    return run;
-  }
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) run.output.append(buf, n);
-  const int wait_status = pclose(pipe);
-  run.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (wait_status == -1 || !WIFEXITED(wait_status)) {
-    run.failure = "QEMU did not exit normally (killed by a signal?)";
-    return run;
-  }
-  run.status = WEXITSTATUS(wait_status);
-  if (run.status == 124 || run.status == 137) {
-    run.failure = "QEMU timed out after " + std::to_string(o.timeout_s) +
-                  " s (the image hung, or semihosting is off)";
-  } else if (run.status == 126 || run.status == 127) {
-    run.failure = "could not run QEMU '" + o.qemu +
-                  "' (not installed? Debian package qemu-system-arm)";
-  }
-  return run;
-}
-
 // Parses "u1 <index> <value>" strictly.
 bool ParseU1(const std::string& line, long* index, double* value) {
   const char* p = line.c_str() + 3;
@@ -160,9 +98,9 @@ bool ParseU1(const std::string& line, long* index, double* value) {
 int main(int argc, char** argv) {
   const Options o = ParseArgs(argc, argv);
 
-  Run run;
+  pil::Run run;
   if (!o.elf.empty()) {
-    if (!FileExists(o.elf)) {
+    if (!pil::FileExists(o.elf)) {
       std::printf(
           "FAIL: the PIL image %s does not exist.\n"
           "      Build the cross tree first: cmake --preset cross && cmake --build --preset cross\n"
@@ -170,7 +108,7 @@ int main(int argc, char** argv) {
           o.elf.c_str());
       return 1;
     }
-    run = RunQemu(o);
+    run = pil::RunQemu(o.qemu, o.elf, o.timeout_s, "");
   } else {
     std::ifstream f(o.log);
     if (!f) {

@@ -8,6 +8,7 @@
 //   60..79   reference generators
 //   80..99   control step (interim supervision until the supervisor lands)
 //   100..119 drives and the firmware node (arming, feedback)
+//   120..139 the board's peripherals (firmware/mcu: the watchdog)
 #pragma once
 
 #include <cstdint>
@@ -55,6 +56,10 @@ enum class ErrorCode : std::uint16_t {
   kFeedbackTimeout = 102,     // (reserved) see FaultCode::kFeedbackTimeout
   kDriveConfigInvalid = 103,  // motor ids repeated / out of range, or a bad drive range
   kNodeConfigInvalid = 104,   // a timeout of zero periods, or a bad rate
+
+  // The board (firmware/mcu).
+  kWatchdogTimeoutInvalid = 120,  // a watchdog timeout the IWDG cannot guarantee over the LSI's range
+  kWatchdogUpdateTimeout = 121,   // IWDG_SR still busy (PVU/RVU) after the allowed polls
 };
 
 // A short, stable, human-readable name ("kMassNotPositive" -> "mass_not_positive").
@@ -86,6 +91,8 @@ constexpr const char* ErrorName(ErrorCode code) {
     case ErrorCode::kFeedbackTimeout: return "feedback_timeout";
     case ErrorCode::kDriveConfigInvalid: return "drive_config_invalid";
     case ErrorCode::kNodeConfigInvalid: return "node_config_invalid";
+    case ErrorCode::kWatchdogTimeoutInvalid: return "watchdog_timeout_invalid";
+    case ErrorCode::kWatchdogUpdateTimeout: return "watchdog_update_timeout";
   }
   return "unknown";
 }

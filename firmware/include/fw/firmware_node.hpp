@@ -10,6 +10,8 @@
 //   running --duration reached / RequestStop()--> safe stop --> disabled
 //   running --a fault--> safe stop (braking, if the feedback is trustworthy) --> fault (latched)
 //   fault --Clear()--> disabled (never straight back to running)
+//   disabled --LatchWatchdogReset() at boot--> safe stop (zero torque, exit
+//     motor mode) --> fault (latched)
 // Safe stop: bounded damping torque -kd * dq on the actuated joints (zero on
 // the passive ones) until every actuated |dq| is small or a timeout; then
 // one cycle of zero torque to every drive; then one cycle of exit motor mode.
@@ -164,9 +166,19 @@ class FirmwareNode {
     state_ = NodeState::kDisabled;
     return true;
   }
-  // At boot, after a watchdog reset: latched until cleared.
+  // At boot, after a watchdog reset (mcu::stm32f4::BootSafe): the safe state
+  // first, then latched until cleared. The drives may still be in motor
+  // mode, holding the last torque the hung firmware sent, so the next two
+  // cycles send zero torque and then exit motor mode to every drive (the
+  // tail of a safe stop, without braking: the state is unknown); then the
+  // node is in fault, and Start() is refused until Clear().
   void LatchWatchdogReset() {
-    if (state_ == NodeState::kDisabled) Latch(FaultCode::kWatchdogReset, -1, Scalar(0), Scalar(0));
+    if (state_ != NodeState::kDisabled) return;
+    NoteFault(FaultCode::kWatchdogReset, -1, Scalar(0), Scalar(0));
+    ran_ = false;
+    finished_ = false;
+    state_ = NodeState::kSafeStop;
+    stop_phase_ = StopPhase::kZeroTorque;
   }
 
   RxKind Receive(const CanFrame& f) {

@@ -117,7 +117,18 @@ class TrajectoryAssembler {
   std::vector<double> row_;
 };
 
+// Called around every call into the firmware node (Start, Receive, Report,
+// Cycle) by the in-process runner: e.g. to count allocations made inside the
+// node only (tests/test_supervisor.cpp).
+class NodeCallProbe {
+ public:
+  virtual ~NodeCallProbe() = default;
+  virtual void Enter() = 0;
+  virtual void Leave() = 0;
+};
+
 struct InProcOptions {
+  NodeCallProbe* node_probe = nullptr;  // not owned; null = none
   std::string plant_log_path;  // "" = none
   std::string fw_log_path;     // "" = none
   // Fault injection: the scenario's `faults:` with these set on top (--fault).

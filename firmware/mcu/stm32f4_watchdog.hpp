@@ -1,0 +1,199 @@
+// The STM32F405's independent watchdog (IWDG) and its reset-cause flags
+// (RCC_CSR). Header-only and platform-free: every register access goes
+// through a `Bus` with
+//     std::uint32_t Read32(std::uint32_t address);
+//     void Write32(std::uint32_t address, std::uint32_t value);
+// On the MCU that is MmioBus (volatile loads and stores); the host tests use
+// a behavioural model of the peripheral (tests/test_mcu_watchdog.cpp) and the
+// PIL check reads QEMU's log of the image's accesses.
+//
+// Facts used (no vendor code):
+//   - RM0090 (STM32F405/415, 407/417, 427/437, 429/439 reference manual)
+//     section 2.3, memory map: IWDG at 0x4000 3000, RCC at 0x4002 3800;
+//     section 21.4, IWDG registers: KR +0x00 (keys 0x5555 unlock PR/RLR,
+//     0xAAAA reload, 0xCCCC start), PR +0x04 (3 bits: divider 4 << PR),
+//     RLR +0x08 (12 bits), SR +0x0C (bit 0 PVU, bit 1 RVU: an update of PR
+//     or RLR is in progress); section 21.3, table 107: at 32 kHz the
+//     timeout runs from 0.125 ms (/4, RL 0) to 32768 ms (/256, RL 0xFFF),
+//     i.e. T = (4 << PR) * (RL + 1) / f_LSI;
+//     section 7.3 (RCC of the F405/407), RCC_CSR at RCC + 0x74: reset
+//     flags LPWRRSTF 31,
+//     WWDGRSTF 30, IWDGRSTF 29, SFTRSTF 28, PORRSTF 27, PINRSTF 26,
+//     BORRSTF 25; writing RMVF (bit 24) clears them.
+//   - DS8626 (STM32F405xx/407xx datasheet), LSI oscillator
+//     characteristics: f_LSI 17 kHz min, 32 kHz typ, 47 kHz max.
+//
+// Once started the IWDG cannot be stopped (RM0090 21.3.1): only a reset
+// does. A refresh is a single store, so it is safe in the control loop.
+#pragma once
+
+#include <cstdint>
+
+#include "fw/error_code.hpp"
+
+namespace mcu {
+namespace stm32f4 {
+
+// ---- addresses and bits (RM0090) ----
+inline constexpr std::uint32_t kIwdgBase = 0x40003000u;
+inline constexpr std::uint32_t kIwdgKr = kIwdgBase + 0x00u;
+inline constexpr std::uint32_t kIwdgPr = kIwdgBase + 0x04u;
+inline constexpr std::uint32_t kIwdgRlr = kIwdgBase + 0x08u;
+inline constexpr std::uint32_t kIwdgSr = kIwdgBase + 0x0Cu;
+inline constexpr std::uint32_t kIwdgKeyUnlock = 0x5555u;
+inline constexpr std::uint32_t kIwdgKeyReload = 0xAAAAu;
+inline constexpr std::uint32_t kIwdgKeyStart = 0xCCCCu;
+inline constexpr std::uint32_t kIwdgSrPvu = 1u << 0;
+inline constexpr std::uint32_t kIwdgSrRvu = 1u << 1;
+inline constexpr std::uint32_t kIwdgMaxPrescalerCode = 6u;  // /256
+inline constexpr std::uint32_t kIwdgMaxReload = 0xFFFu;
+
+inline constexpr std::uint32_t kRccBase = 0x40023800u;
+inline constexpr std::uint32_t kRccCsr = kRccBase + 0x74u;
+inline constexpr std::uint32_t kCsrRmvf = 1u << 24;
+inline constexpr std::uint32_t kCsrBorRstf = 1u << 25;
+inline constexpr std::uint32_t kCsrPinRstf = 1u << 26;
+inline constexpr std::uint32_t kCsrPorRstf = 1u << 27;
+inline constexpr std::uint32_t kCsrSftRstf = 1u << 28;
+inline constexpr std::uint32_t kCsrIwdgRstf = 1u << 29;
+inline constexpr std::uint32_t kCsrWwdgRstf = 1u << 30;
+inline constexpr std::uint32_t kCsrLpwrRstf = 1u << 31;
+inline constexpr std::uint32_t kCsrResetFlags = 0xFE000000u;  // bits 25..31
+
+// ---- the LSI (DS8626) ----
+inline constexpr std::uint32_t kLsiMinHz = 17000u;
+inline constexpr std::uint32_t kLsiMaxHz = 47000u;
+
+// Volatile memory-mapped access: the MCU build.
+struct MmioBus {
+  static std::uint32_t Read32(std::uint32_t address) {
+    return *reinterpret_cast<volatile const std::uint32_t*>(static_cast<std::uintptr_t>(address));
+  }
+  static void Write32(std::uint32_t address, std::uint32_t value) {
+    *reinterpret_cast<volatile std::uint32_t*>(static_cast<std::uintptr_t>(address)) = value;
+  }
+};
+
+// ---- reset cause ----
+
+// The reset flags of RCC_CSR (bits 25..31), as read at boot.
+struct ResetCause {
+  std::uint32_t csr = 0;  // the raw register
+
+  bool independent_watchdog() const { return (csr & kCsrIwdgRstf) != 0u; }
+  bool window_watchdog() const { return (csr & kCsrWwdgRstf) != 0u; }
+  bool watchdog() const { return independent_watchdog() || window_watchdog(); }
+  bool power_on() const { return (csr & kCsrPorRstf) != 0u; }
+  // The most telling flag's name: several flags can be set by one reset
+  // (an internal reset also pulls NRST low, so PINRSTF comes with it).
+  const char* name() const {
+    if (independent_watchdog()) return "independent_watchdog";
+    if (window_watchdog()) return "window_watchdog";
+    if ((csr & kCsrLpwrRstf) != 0u) return "low_power";
+    if ((csr & kCsrSftRstf) != 0u) return "software";
+    if (power_on()) return "power_on";
+    if ((csr & kCsrBorRstf) != 0u) return "brown_out";
+    if ((csr & kCsrPinRstf) != 0u) return "pin";
+    return "none";
+  }
+};
+
+// Reads RCC_CSR, then clears its reset flags (RMVF), so that the next boot
+// sees only the next reset's cause. The flags are kept otherwise: a
+// watchdog reset stays visible until read here.
+template <typename Bus>
+ResetCause ReadAndClearResetCause(Bus& bus) {
+  ResetCause cause;
+  cause.csr = bus.Read32(kRccCsr);
+  bus.Write32(kRccCsr, cause.csr | kCsrRmvf);
+  return cause;
+}
+
+// ---- timing ----
+
+struct IwdgTiming {
+  std::uint32_t prescaler_code = 0;  // PR: divider 4 << PR
+  std::uint32_t reload = 0;          // RLR
+  // Bounds over the LSI's range, with one prescaled tick of phase
+  // uncertainty each way: the watchdog fires no sooner than min_timeout_us
+  // after a refresh (at the fastest LSI), and no later than max_timeout_us
+  // (at the slowest).
+  std::uint32_t min_timeout_us = 0;
+  std::uint32_t max_timeout_us = 0;
+};
+
+constexpr std::uint32_t IwdgDivider(std::uint32_t prescaler_code) { return 4u << prescaler_code; }
+
+// The shortest-resolution setting whose timeout is at least
+// `min_timeout_us` even with the LSI at its fastest. Ticks are counted in
+// 64 bits: (4 << 6) * 4096 * 10^6 does not fit in 32.
+constexpr fw::ErrorCode ComputeIwdgTiming(std::uint32_t min_timeout_us, IwdgTiming* out,
+                                          std::uint32_t lsi_min_hz = kLsiMinHz,
+                                          std::uint32_t lsi_max_hz = kLsiMaxHz) {
+  if (min_timeout_us == 0u || lsi_min_hz == 0u || lsi_max_hz < lsi_min_hz) {
+    return fw::ErrorCode::kWatchdogTimeoutInvalid;
+  }
+  for (std::uint32_t pr = 0; pr <= kIwdgMaxPrescalerCode; ++pr) {
+    const std::uint64_t div = IwdgDivider(pr);
+    // Need div * RL / f_max >= T (the refresh may land just before a
+    // prescaled tick): RL = ceil(T * f_max / (div * 10^6)).
+    const std::uint64_t num = static_cast<std::uint64_t>(min_timeout_us) * lsi_max_hz;
+    const std::uint64_t den = div * 1000000u;
+    const std::uint64_t rl = (num + den - 1u) / den;
+    if (rl > kIwdgMaxReload) continue;
+    out->prescaler_code = pr;
+    out->reload = static_cast<std::uint32_t>(rl);
+    out->min_timeout_us = static_cast<std::uint32_t>(div * rl * 1000000u / lsi_max_hz);
+    out->max_timeout_us =
+        static_cast<std::uint32_t>((div * (rl + 2u) * 1000000u + lsi_min_hz - 1u) / lsi_min_hz);
+    return fw::ErrorCode::kOk;
+  }
+  return fw::ErrorCode::kWatchdogTimeoutInvalid;
+}
+
+// ---- the driver ----
+
+// Starts the IWDG with `t` (RM0090 21.3.2 and 21.3.4: the start key enables
+// the LSI and starts the counter from 0xFFF; the unlock key opens PR and
+// RLR; the status register shows when the new values have reached the
+// watchdog's clock domain; then a reload). The wait is bounded by
+// `max_polls` reads of SR. On kWatchdogUpdateTimeout the watchdog runs
+// anyway (it cannot be stopped), with whatever values it took.
+template <typename Bus>
+fw::ErrorCode StartIwdg(Bus& bus, const IwdgTiming& t, std::uint32_t max_polls) {
+  if (t.prescaler_code > kIwdgMaxPrescalerCode || t.reload > kIwdgMaxReload) {
+    return fw::ErrorCode::kWatchdogTimeoutInvalid;
+  }
+  bus.Write32(kIwdgKr, kIwdgKeyStart);
+  bus.Write32(kIwdgKr, kIwdgKeyUnlock);
+  bus.Write32(kIwdgPr, t.prescaler_code);
+  bus.Write32(kIwdgRlr, t.reload);
+  bool updated = false;
+  for (std::uint32_t i = 0; i < max_polls && !updated; ++i) {
+    updated = (bus.Read32(kIwdgSr) & (kIwdgSrPvu | kIwdgSrRvu)) == 0u;
+  }
+  bus.Write32(kIwdgKr, kIwdgKeyReload);  // also locks PR and RLR again
+  return updated ? fw::ErrorCode::kOk : fw::ErrorCode::kWatchdogUpdateTimeout;
+}
+
+// Once per control period.
+template <typename Bus>
+void RefreshIwdg(Bus& bus) {
+  bus.Write32(kIwdgKr, kIwdgKeyReload);
+}
+
+// ---- boot ----
+
+// The boot order after any reset: read (and clear) the cause; after a
+// watchdog reset, latch the node's watchdog fault, whose first cycles send
+// zero torque and then exit motor mode to every drive (the safe state
+// first; fw/firmware_node.hpp); then start the watchdog.
+template <typename Bus, typename Node>
+ResetCause BootSafe(Bus& bus, Node* node) {
+  const ResetCause cause = ReadAndClearResetCause(bus);
+  if (cause.watchdog()) node->LatchWatchdogReset();
+  return cause;
+}
+
+}  // namespace stm32f4
+}  // namespace mcu

@@ -202,7 +202,10 @@ RunResult RunInProcTyped(const Scenario& s, RowSink* sink, const InProcOptions& 
     replies.clear();
     while (plant_port->Receive(&f) == hal::CanStatus::kOk) plant->OnFrame(f, 0.0, &replies);
     delivered.clear();
-    injector.Replies(t_plant, replies, &delivered);
+    // Stamped with the time of the state they carry (after the plant's
+    // step), as agat-plant stamps them: a fault's from_s/until_s then picks
+    // the same replies on both transports.
+    injector.Replies(static_cast<double>(plant->steps()) / s.rate_hz, replies, &delivered);
     for (const fw::CanFrame& r : delivered) plant_port->Send(r);
     if (rec.k >= 0 && rec.k <= s.steps()) {
       if (plant_steps.empty() || plant_steps.front().k != rec.k) {

@@ -12,6 +12,17 @@ set -u
 OUT=${AGAT_VM_OUT:-/out}
 SC=${AGAT_SCENARIOS:-/scenarios}
 STAB=$SC/seed-fig3-stabilise-bare.yaml
+# The set: "all" (the release build), or "sanitizer" (an ASan + UBSan build:
+# only the tests whose outcome does not depend on the programs keeping up
+# with 1 kHz; the real-time ones are listed as not run, with the reason).
+# From $AGAT_VCAN_SET, else the file /vcan_set (the VM), else all.
+SET=${AGAT_VCAN_SET:-$(cat /vcan_set 2>/dev/null || echo all)}
+case "$SET" in all|sanitizer) ;; *) echo "guest_tests.sh: unknown set '$SET'"; exit 1 ;; esac
+realtime_set() {  # true when the real-time tests run; else says which are not run
+  [ "$SET" = all ] && return 0
+  for t in "$@"; do echo "AGAT-TEST $t: NOT RUN - set '$SET': real time under a sanitizer is not the code's timing (docs/can.md)"; done
+  return 1
+}
 mkdir -p "$OUT"
 : > "$OUT/results.txt"
 failures=0
@@ -88,6 +99,7 @@ else
   result lockstep_identical FAIL "fw $fw_rc, plant $plant_rc, join $join_rc, inproc $inproc_rc, or the files differ"
 fi
 
+if realtime_set realtime_10s cangen_flood; then
 # ---- 3. real time, 10 s at 1 kHz, recorded by candump ----
 realtime_run() {  # dir [extra description]
   d=$1
@@ -167,6 +179,7 @@ flood_check() {  # name dir
 }
 flood_run "$OUT/flood" 0
 flood_check cangen_flood "$OUT/flood"
+fi
 
 # ---- 5. cansend of enter motor mode gets an AK drive's reply ----
 d=$OUT/enter_reply; mkdir -p "$d"
@@ -186,6 +199,7 @@ else
   result enter_reply_recorded FAIL "no reply recorded"
 fi
 
+if realtime_set sigterm_disarms vcan_frozen_encoder vcan_wrong_length vcan_junk_frames; then
 # ---- 6. SIGTERM: the firmware disarms, flushes its log and exits 0 ----
 d=$OUT/sigterm; mkdir -p "$d"
 start_plant "$d" --config "$STAB" --log "$d/plant" --idle-exit-s 2
@@ -255,6 +269,32 @@ else
   result vcan_junk_frames FAIL "exit $junk_rc, state $jstate, wrong length $wl, unknown motor $um"
 fi
 
+fi
+
+# ---- 7b. a frozen encoder in lockstep: deterministic, so the run over vcan0
+# must equal the in-process SIL with the same injected fault, byte for byte ----
+d=$OUT/lockstep_frozen_encoder; mkdir -p "$d"
+start_plant "$d" --config "$SUP" --lockstep --log "$d/plant" --idle-exit-s 10 --fault freeze_motor=1 --fault from_s=2
+agat-fw --can vcan0 --config "$SUP" --lockstep --log "$d/fw" > "$d/fw_stats.json" 2> "$d/fw.stderr"
+lf_rc=$?
+wait $PLANT_PID; lf_plant_rc=$?
+lf_fault=$(json_get "$d/fw_stats.json" fault_name)
+agat-sim join "$SUP" --plant-log "$d/plant/plant_log.csv" --fw-log "$d/fw/fw_log.csv" --out "$d/joined" --quiet \
+  2> "$d/join.stderr"
+lf_join_rc=$?
+agat-sim run "$SUP" --transport inproc --fault freeze_motor=1 --fault from_s=2 --out "$d/inproc" --quiet \
+  2> "$d/inproc.stderr"
+lf_inproc_rc=$?
+lf_rows=$(wc -l < "$d/joined/trajectory.csv" 2>/dev/null || echo 0)
+if [ $lf_rc -eq 3 ] && [ "$lf_fault" = stale_feedback ] && [ $lf_plant_rc -eq 0 ] && [ $lf_join_rc -eq 0 ] &&
+   [ $lf_inproc_rc -eq 0 ] && cmp "$d/joined/trajectory.csv" "$d/inproc/trajectory.csv"; then
+  result lockstep_frozen_encoder PASS "fault stale_feedback, exit 3; $lf_rows lines identical to the in-process SIL with the same fault"
+else
+  cat "$d/fw.stderr" "$d/plant.stderr" "$d/join.stderr" "$d/inproc.stderr" 2>/dev/null | tail -20
+  result lockstep_frozen_encoder FAIL "fw $lf_rc ($lf_fault), plant $lf_plant_rc, join $lf_join_rc, inproc $lf_inproc_rc, or the files differ"
+fi
+
+if realtime_set sigkill_drive_timeout; then
 # ---- 8. SIGKILL the firmware: the plant's drive timeout zeroes the torque ----
 d=$OUT/sigkill; mkdir -p "$d"
 start_plant "$d" --config "$STAB" --log "$d/plant" --drive-timeout-ms 50 --idle-exit-s 1
@@ -281,5 +321,7 @@ else
   result sigkill_drive_timeout FAIL "event '$ev', before $1, seen $2, after $3"
 fi
 
-echo "== vcan test group: $failures failed"
+fi
+
+echo "== vcan test group ($SET): $failures failed"
 [ $failures -eq 0 ]

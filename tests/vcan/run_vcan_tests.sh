@@ -16,6 +16,12 @@
 #   --smp N          VM CPUs (default 1: with 2 vCPUs on this 2-core host the
 #                    emulator's own threads compete with them and the guest's
 #                    timer wake-ups suffer; see docs/can.md)
+#   --set S          all (default): every test; sanitizer: for an ASan/UBSan
+#                    build, only the tests whose outcome does not depend on
+#                    keeping up with 1 kHz (socketcan_port, lockstep_identical,
+#                    enter_reply_recorded, lockstep_frozen_encoder,
+#                    python_can_enter_reply); the others are reported as not
+#                    run (measured: docs/can.md, "Under the sanitizers")
 #
 # Exit status 0 only when every test of the group ran and passed: a group
 # that did not run (no VM, a crash, a missing result line) is a failure.
@@ -23,7 +29,7 @@ set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
-build=""; out=""; mode=auto; timeout=1500; smp=1
+build=""; out=""; mode=auto; timeout=1500; smp=1; set=all
 die() { echo "run_vcan_tests.sh: error: $*" >&2; exit 1; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -33,11 +39,13 @@ while [ $# -gt 0 ]; do
     --mode) mode=$2; shift ;;
     --timeout) timeout=$2; shift ;;
     --smp) smp=$2; shift ;;
+    --set) set=$2; shift ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
   shift
 done
 [ -n "$build" ] || die "--build-dir is required"
+case "$set" in all|sanitizer) ;; *) die "--set must be all or sanitizer, not '$set'" ;; esac
 build=$(cd "$build" && pwd)
 out=${out:-$build/vcan-out}
 bins=("$build/firmware/linux/agat-fw" "$build/sim/agat-plant" "$build/sim/agat-sim" "$build/tests/test_socketcan")
@@ -64,7 +72,7 @@ if [ "$mode" = native ]; then
   echo "== vcan tests: native ($(uname -r))"
   ip link set up vcan0
   PATH="$(dirname "${bins[0]}"):$(dirname "${bins[1]}"):$(dirname "${bins[3]}"):$PATH" \
-    AGAT_VM_OUT="$out" AGAT_SCENARIOS="$root/sim/scenarios" sh "$here/guest_tests.sh"
+    AGAT_VM_OUT="$out" AGAT_SCENARIOS="$root/sim/scenarios" AGAT_VCAN_SET="$set" sh "$here/guest_tests.sh"
   guest_rc=$?
 else
   echo "== vcan tests: in a QEMU VM (this kernel has no SocketCAN)"
@@ -73,8 +81,10 @@ else
   initrd=$build/vcan-initrd.gz
   args=()
   for b in "${bins[@]}"; do args+=(--bin "$b"); done
+  echo "$set" > "$build/vcan_set"
   "$here/vm/make-initramfs.sh" --cache "$cache" --out "$initrd" --guest-script "$here/guest_tests.sh" \
-    "${args[@]}" --file "$root/sim/scenarios:/scenarios" || die "building the initramfs failed"
+    "${args[@]}" --file "$root/sim/scenarios:/scenarios" --file "$build/vcan_set:/vcan_set" \
+    || die "building the initramfs failed"
   "$here/vm/run-vm.sh" --cache "$cache" --initrd "$initrd" --out-dir "$out" --timeout "$timeout" --smp "$smp" --mem 1024
   guest_rc=$?
 fi
@@ -88,7 +98,9 @@ host_result() {  # name PASS|FAIL detail
   echo "$1 $2 $3" >> "$out/results.txt"
   [ "$2" = PASS ] || host_fail=1
 }
-if [ -f "$out/realtime/candump.log" ] && [ -f "$out/realtime/fw/fw_log.csv" ]; then
+if [ "$set" != all ]; then
+  echo "AGAT-TEST python_can_commands: NOT RUN - set '$set': it decodes the real-time run's recording"
+elif [ -f "$out/realtime/candump.log" ] && [ -f "$out/realtime/fw/fw_log.csv" ]; then
   if msg=$("$PY" "$here/check_candump.py" commands --dump "$out/realtime/candump.log" \
              --fw-log "$out/realtime/fw/fw_log.csv" 2>&1); then
     host_result python_can_commands PASS "$(echo "$msg" | tail -1)"
@@ -110,10 +122,15 @@ else
 fi
 
 # ---- every test must have reported ----
-expected="socketcan_port lockstep_identical realtime_10s cangen_flood enter_reply_recorded sigterm_disarms vcan_frozen_encoder vcan_wrong_length vcan_junk_frames sigkill_drive_timeout
+if [ "$set" = all ]; then
+  expected="socketcan_port lockstep_identical realtime_10s cangen_flood enter_reply_recorded sigterm_disarms
+vcan_frozen_encoder vcan_wrong_length vcan_junk_frames lockstep_frozen_encoder sigkill_drive_timeout
 python_can_commands python_can_enter_reply"
+else
+  expected="socketcan_port lockstep_identical enter_reply_recorded lockstep_frozen_encoder python_can_enter_reply"
+fi
 missing=0
-echo "== vcan group results ($mode):"
+echo "== vcan group results ($mode, set $set):"
 for t in $expected; do
   line=$(grep "^$t " "$out/results.txt" 2>/dev/null | head -1 || true)
   if [ -z "$line" ]; then
@@ -127,4 +144,4 @@ if [ $missing -ne 0 ] || [ $guest_rc -ne 0 ] || [ $host_fail -ne 0 ] || grep -q 
   echo "== vcan group: FAILED"
   exit 1
 fi
-echo "== vcan group: all $(echo $expected | wc -w) tests passed ($mode)"
+echo "== vcan group: all $(echo $expected | wc -w) tests of set '$set' passed ($mode)"

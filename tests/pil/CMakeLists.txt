@@ -58,7 +58,8 @@ set(AGAT_PIL_WATCHDOG_ELF "${CMAKE_SOURCE_DIR}/build/cross/firmware/mcu/agat-wat
 add_executable(pil_watchdog_check pil_watchdog_check.cpp)
 target_link_libraries(pil_watchdog_check PRIVATE agat_core)
 target_include_directories(pil_watchdog_check PRIVATE ${PROJECT_SOURCE_DIR}/firmware/mcu)
-target_compile_options(pil_watchdog_check PRIVATE -Wall -Wextra -Werror)
+# -Wno-maybe-uninitialized: GCC 12 warns inside <regex> (std::function) under ASan.
+target_compile_options(pil_watchdog_check PRIVATE -Wall -Wextra -Werror -Wno-maybe-uninitialized)
 add_test(NAME pil_watchdog_boot_qemu
          COMMAND pil_watchdog_check --elf ${AGAT_PIL_WATCHDOG_ELF} --qemu ${agat_pil_qemu}
                  --timeout-s ${AGAT_PIL_TIMEOUT_S})

@@ -12,6 +12,7 @@ set -u
 OUT=${AGAT_VM_OUT:-/out}
 SC=${AGAT_SCENARIOS:-/scenarios}
 STAB=$SC/seed-fig3-stabilise-bare.yaml
+SUP=$SC/seed-fig3-stabilise-realistic.yaml  # the same run under the supervisor (tests 7, 7b)
 # The set: "all" (the release build), or "sanitizer" (an ASan + UBSan build:
 # only the tests whose outcome does not depend on the programs keeping up
 # with 1 kHz; the real-time ones are listed as not run, with the reason).
@@ -224,7 +225,6 @@ fi
 
 # ---- 7. supervisor faults over vcan (issue #5): a frozen encoder, replies
 # of the wrong length, and junk frames injected with cansend ----
-SUP=$SC/seed-fig3-stabilise-realistic.yaml  # the same run under the supervisor
 fault_run() {  # name plant-fault-args... ; sets FR_RC, FR_FAULT, FR_TAU
   name=$1; shift
   d=$OUT/$name; mkdir -p "$d"

@@ -155,7 +155,7 @@ constexpr fw::ErrorCode ComputeIwdgTiming(std::uint32_t min_timeout_us, IwdgTimi
 
 // Starts the IWDG with `t` (RM0090 21.3.2 and 21.3.4: the start key enables
 // the LSI and starts the counter from 0xFFF; the unlock key opens PR and
-// RLR; the status register shows when the new values have reached the
+// RLR; the status register shows when the written values have reached the
 // watchdog's clock domain; then a reload). The wait is bounded by
 // `max_polls` reads of SR. On kWatchdogUpdateTimeout the watchdog runs
 // anyway (it cannot be stopped), with whatever values it took.

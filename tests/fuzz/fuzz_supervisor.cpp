@@ -2,12 +2,15 @@
 // fed an arbitrary sequence of periods. Each period takes from the input:
 // a few frames (any ID, length, bytes; or well-formed replies with fuzzed
 // state), a bus report (overrun, bus-off, errors, tx full), sometimes a stop
-// request, a Clear() or a Start(). Invariants (a violation aborts):
+// request, a Clear(), a Start() or a boot-time LatchWatchdogReset().
+// Invariants (a violation aborts):
 //   - every torque command sent decodes within the torque limit;
 //   - nothing but exit-motor-mode, enter-motor-mode and torque commands is sent;
 //   - in fault and disabled nothing is sent; running is only reached from arming;
 //   - a latched fault stays latched until Clear(), which returns to disabled;
-//   - the node's output never contains NaN.
+//   - the node's output never contains NaN;
+//   - LatchWatchdogReset() taken from disabled: fault 215 at once, then one
+//     cycle of zero torque, one of exit motor mode, then fault.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -74,6 +77,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   Node::Frames out{};
   fw::NodeState prev = node.state();
   bool latched = false;
+  int watchdog_cycle = -1;  // cycles since a LatchWatchdogReset() was taken
   for (int period = 0; period < 600 && in.more(); ++period) {
     const std::uint8_t op = in.u8();
     const int frames = op & 3;
@@ -105,6 +109,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       }
     }
     if ((op & 0xE0) == 0x60) node.Start();
+    if ((op & 0xE0) == 0x80) {
+      const bool from_disabled = node.state() == fw::NodeState::kDisabled;
+      node.LatchWatchdogReset();
+      if (from_disabled) {
+        Check(node.state() == fw::NodeState::kSafeStop && node.fault().code == fw::FaultCode::kWatchdogReset);
+        watchdog_cycle = 0;
+      }
+    }
     prev = node.state();
     const int n = node.Cycle(&out);
     const fw::NodeState now = node.state();
@@ -125,6 +137,22 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       Check(fw::mit::DecodeCommand(f, static_cast<std::uint8_t>(i + 1), pr, &c) == fw::mit::DecodeStatus::kOk);
       Check(c.kp == 0.0 && c.kd == 0.0);
       Check(std::fabs(c.t_ff_Nm) <= kLimit + 1e-9);
+    }
+    if (watchdog_cycle >= 0) {
+      fw::mit::Special what{};
+      const bool exits = n == 2 && fw::mit::DecodeSpecial(out[0], &what) == fw::mit::DecodeStatus::kOk &&
+                         what == fw::mit::Special::kExitMotorMode;
+      if (watchdog_cycle == 0) {
+        Check(n == 2 && !exits && now == fw::NodeState::kSafeStop);
+        for (int i = 0; i < 2; ++i) {
+          fw::mit::Command<double> c;
+          fw::mit::DecodeCommand(out[static_cast<std::size_t>(i)], static_cast<std::uint8_t>(i + 1), pr, &c);
+          Check(std::fabs(c.t_ff_Nm) < 0.01);
+        }
+      } else {
+        Check(exits && now == fw::NodeState::kFault && node.fault().code == fw::FaultCode::kWatchdogReset);
+      }
+      watchdog_cycle = watchdog_cycle == 0 ? 1 : -1;
     }
     const auto& rec = node.record();
     Check(rec.command_Nm.allFinite());

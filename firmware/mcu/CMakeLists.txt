@@ -48,7 +48,9 @@ endfunction()
 agat_mcu_image(agat-pil-smoke pil_smoke.cpp)
 
 # A call to malloc must trap: run by the host PIL tests, expects "trap: malloc".
-agat_mcu_image(agat-malloc-trap malloc_trap_check.cpp)
+# A test fixture, not firmware: its source (the one deliberate heap call) lives
+# with the PIL tests.
+agat_mcu_image(agat-malloc-trap ${PROJECT_SOURCE_DIR}/tests/pil/mcu/malloc_trap_check.cpp)
 
 # The boot order (reset cause, the IWDG) and the supervisor in float: run by
 # the host PIL check tests/pil/pil_watchdog_check.cpp under QEMU.

@@ -7,7 +7,6 @@
 // fault the node is cleared and armed again, as an operator would.
 #include <catch2/catch.hpp>
 
-#include <atomic>
 #include <cstdlib>
 #include <memory>
 #include <new>
@@ -21,20 +20,10 @@
 #include "sim/scenario.hpp"
 #include "sim/sil.hpp"
 
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocs{0};
-}  // namespace
-// Every allocation once: operator new under the sanitizers, malloc otherwise.
-void AgatCountAllocation(bool from_operator_new) {
-#if defined(AGAT_SANITIZE)
-  const bool count = from_operator_new;
-#else
-  const bool count = !from_operator_new;
-#endif
-  if (count && g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1);
-}
-#include "counting_allocator.hpp"
+#include "node_allocations.hpp"
+
+using agat_test::g_allocs;
+using agat_test::g_counting;
 
 namespace {
 const char* kSoak = R"(

@@ -9,7 +9,6 @@
 // The seed's rotating scenarios (realistic flavour): which way each ends.
 #include <catch2/catch.hpp>
 
-#include <atomic>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -22,30 +21,20 @@
 #include "sim/scenario.hpp"
 #include "sim/sil.hpp"
 
-namespace {
-std::atomic<bool> g_in_node{false};
-std::atomic<long> g_node_allocs{0};
-}  // namespace
-// Every allocation once: operator new under the sanitizers, malloc otherwise.
-void AgatCountAllocation(bool from_operator_new) {
-#if defined(AGAT_SANITIZE)
-  const bool count = from_operator_new;
-#else
-  const bool count = !from_operator_new;
-#endif
-  if (count && g_in_node.load(std::memory_order_relaxed)) g_node_allocs.fetch_add(1);
-}
-#include "counting_allocator.hpp"
+#include "node_allocations.hpp"
+
+using agat_test::g_allocs;
+using agat_test::g_counting;
 
 namespace {
 
 class AllocationProbe : public sim::NodeCallProbe {
  public:
   void Enter() override {
-    g_in_node.store(true);
+    g_counting.store(true);
     ++calls;
   }
-  void Leave() override { g_in_node.store(false); }
+  void Leave() override { g_counting.store(false); }
   long calls = 0;
 };
 
@@ -53,8 +42,8 @@ class AllocationProbe : public sim::NodeCallProbe {
 template <typename F>
 auto InNode(F&& f) -> decltype(f()) {
   struct Scope {
-    Scope() { g_in_node.store(true); }
-    ~Scope() { g_in_node.store(false); }
+    Scope() { g_counting.store(true); }
+    ~Scope() { g_counting.store(false); }
   } scope;
   return f();
 }
@@ -109,12 +98,12 @@ Outcome RunWith(const sim::Scenario& s, std::vector<std::pair<std::string, std::
   opt.faults = std::move(faults);
   AllocationProbe probe;
   opt.node_probe = &probe;
-  const long allocs_before = g_node_allocs.load();
+  const long allocs_before = g_allocs.load();
   o.r = sim::RunInProc(s, &o.sink, opt);
   CHECK(o.sink.finite_);
   CHECK(o.sink.max_u_ <= limit + 1e-9);
   CHECK(probe.calls > o.sink.rows_);              // the probe saw every node call
-  CHECK(g_node_allocs.load() - allocs_before == 0);  // and none allocated
+  CHECK(g_allocs.load() - allocs_before == 0);  // and none allocated
   return o;
 }
 
@@ -314,7 +303,7 @@ TEST_CASE("12b. a full transmit queue: counted, 10 periods in a row latch", "[su
   }
   CHECK(node->fault().code == fw::FaultCode::kTxFull);
   CHECK(node->fault().k == 9);  // the 10th running period
-  CHECK(g_node_allocs.load() == 0);
+  CHECK(g_allocs.load() == 0);
 }
 
 TEST_CASE("15. a watchdog reset: zero torque and exit motor mode first, then latched until cleared",
@@ -361,7 +350,7 @@ TEST_CASE("15. a watchdog reset: zero torque and exit motor mode first, then lat
   CHECK_FALSE(node.Clear());
   InNode([&] { node.Start(); });
   CHECK(node.state() == fw::NodeState::kArming);
-  CHECK(g_node_allocs.load() == 0);
+  CHECK(g_allocs.load() == 0);
 }
 
 TEST_CASE("the safe stop brakes with -kd dq, bounded, then zero torque, then exit motor mode", "[supervisor][node]") {
@@ -393,15 +382,15 @@ TEST_CASE("the safe stop brakes with -kd dq, bounded, then zero torque, then exi
   CHECK(fw::mit::DecodeSpecial(out[0], &w) == fw::mit::DecodeStatus::kOk);
   CHECK(w == fw::mit::Special::kExitMotorMode);
   CHECK(node->state() == fw::NodeState::kDisabled);
-  CHECK(g_node_allocs.load() == 0);
+  CHECK(g_allocs.load() == 0);
 }
 
 TEST_CASE("the allocation count inside the node is live: an allocation there is seen", "[supervisor][node]") {
-  const long before = g_node_allocs.load();
+  const long before = g_allocs.load();
   InNode([&] {
     auto p = std::make_unique<int>(7);
     return *p;
   });
-  CHECK(g_node_allocs.load() - before == 1);
-  g_node_allocs.fetch_sub(1);  // the other tests expect none
+  CHECK(g_allocs.load() - before == 1);
+  g_allocs.fetch_sub(1);  // the other tests expect none
 }

@@ -12,8 +12,9 @@
 //      SR, KR 0xAAAA; then one KR 0xAAAA per control cycle, and nothing else;
 //   3. the printed lines (reset cause, IWDG setting, every change of the
 //      node's state and fault, the frame and refresh counts) equal the same
-//      sequence run here in double against a register model that reads 0, as
-//      QEMU's devices do; and the access trace equals QEMU's;
+//      sequence (mcu::RunWatchdogBoot) run here in double against a register
+//      model that reads 0, as QEMU's devices do; and the access trace equals
+//      QEMU's;
 //   4. the IWDG setting guarantees the board's minimum timeout.
 // Fails (non-zero exit) on any difference, a missing image or QEMU.
 //
@@ -31,10 +32,10 @@
 #include <string>
 #include <vector>
 
-#include "board_node.hpp"
 #include "fw/error_code.hpp"
 #include "qemu_run.hpp"
 #include "stm32f4_watchdog.hpp"
+#include "watchdog_boot.hpp"
 
 namespace {
 
@@ -115,51 +116,44 @@ struct RecordingBus {
   void Write32(std::uint32_t address, std::uint32_t value) { trace.push_back({true, address, value}); }
 };
 
-// The image's sequence (watchdog_boot.cpp) in double; returns its lines.
-std::vector<std::string> HostReplay(RecordingBus* bus, mcu::stm32f4::IwdgTiming* timing) {
+// The image's sequence (mcu::RunWatchdogBoot) in double, as lines in the
+// image's format; *timing gets the IWDG setting it chose.
+struct LineReport {
   std::vector<std::string> lines;
+  mcu::stm32f4::IwdgTiming timing;
   char buf[256];
+  void InitFailed(fw::ErrorCode code) {
+    std::snprintf(buf, sizeof buf, "error init %d %s", static_cast<int>(code), fw::ErrorName(code));
+    lines.push_back(buf);
+  }
+  void Reset(const mcu::stm32f4::ResetCause& cause) {
+    std::snprintf(buf, sizeof buf, "reset_csr 0x%08" PRIx32 " cause %s", cause.csr, cause.name());
+    lines.push_back(buf);
+  }
+  void Watchdog(const mcu::stm32f4::IwdgTiming& t, fw::ErrorCode code) {
+    timing = t;
+    std::snprintf(buf, sizeof buf, "iwdg pr %u rlr %u min_timeout_us %u max_timeout_us %u start %s",
+                  t.prescaler_code, t.reload, t.min_timeout_us, t.max_timeout_us, fw::ErrorName(code));
+    lines.push_back(buf);
+  }
+  void Cycle(std::int32_t c, fw::NodeState state, fw::FaultCode fault, int frames) {
+    std::snprintf(buf, sizeof buf, "cycle %d state %s fault %d %s frames %d", static_cast<int>(c),
+                  fw::NodeStateName(state), static_cast<int>(fault), fw::FaultName(fault), frames);
+    lines.push_back(buf);
+  }
+  void Totals(std::int32_t frames, std::int32_t refreshes) {
+    std::snprintf(buf, sizeof buf, "frames %d refreshes %d", static_cast<int>(frames), static_cast<int>(refreshes));
+    lines.push_back(buf);
+  }
+};
+
+std::vector<std::string> HostReplay(RecordingBus* bus, mcu::stm32f4::IwdgTiming* timing) {
   mcu::BoardNode<double> node;
-  const fw::ErrorCode init = mcu::InitBoardNode(&node);
-  if (init != fw::ErrorCode::kOk) {
-    lines.push_back(std::string("error init ") + fw::ErrorName(init));
-    return lines;
-  }
-  const mcu::stm32f4::ResetCause cause = mcu::stm32f4::BootSafe(*bus, &node);
-  std::snprintf(buf, sizeof buf, "reset_csr 0x%08" PRIx32 " cause %s", cause.csr, cause.name());
-  lines.push_back(buf);
-  fw::ErrorCode wd = mcu::stm32f4::ComputeIwdgTiming(mcu::kBoardWatchdogMinTimeout_us, timing);
-  if (wd == fw::ErrorCode::kOk) wd = mcu::stm32f4::StartIwdg(*bus, *timing, 1000u);
-  std::snprintf(buf, sizeof buf, "iwdg pr %u rlr %u min_timeout_us %u max_timeout_us %u start %s",
-                timing->prescaler_code, timing->reload, timing->min_timeout_us, timing->max_timeout_us,
-                fw::ErrorName(wd));
-  lines.push_back(buf);
-  if (!cause.watchdog()) node.Start();
   mcu::BoardNode<double>::Frames frames{};
-  fw::NodeState last_state = fw::NodeState::kDisabled;
-  fw::FaultCode last_fault = fw::FaultCode::kNone;
-  int total = 0;
-  int refreshes = 0;
-  const int cycles = 600;  // kCycles of watchdog_boot.cpp
-  for (int c = 0; c < cycles; ++c) {
-    const int n = node.Cycle(&frames);
-    total += n;
-    mcu::stm32f4::RefreshIwdg(*bus);
-    ++refreshes;
-    const fw::NodeState state = node.state();
-    const fw::FaultCode fault = node.fault().code;
-    if (c == 0 || state != last_state || fault != last_fault || n != 0) {
-      std::snprintf(buf, sizeof buf, "cycle %d state %s fault %d %s frames %d", c, fw::NodeStateName(state),
-                    static_cast<int>(fault), fw::FaultName(fault), n);
-      lines.push_back(buf);
-    }
-    last_state = state;
-    last_fault = fault;
-  }
-  std::snprintf(buf, sizeof buf, "frames %d refreshes %d", total, refreshes);
-  lines.push_back(buf);
-  lines.push_back("done");
-  return lines;
+  LineReport report;
+  if (mcu::RunWatchdogBoot(*bus, &node, &frames, report)) report.lines.push_back("done");
+  *timing = report.timing;
+  return report.lines;
 }
 
 // QEMU's memory map: unimplemented device name -> base address.

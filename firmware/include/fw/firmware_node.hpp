@@ -110,6 +110,12 @@ class FirmwareNode {
     // accepted one, plus two codes of quantisation.
     jump_rate_rad_ = cfg_.jump_margin * drives.profile.velocity_rad_s.max * period_s_;
     jump_floor_rad_ = Scalar(2) * drives.profile.position_rad.Resolution();
+    // The command bounds: the limit and what the drive's frame can carry;
+    // braking also within its own bound.
+    const auto& range = drives.profile.torque_Nm;
+    torque_hi_Nm_ = cfg_.torque_limit_Nm < range.max ? cfg_.torque_limit_Nm : range.max;
+    torque_lo_Nm_ = -cfg_.torque_limit_Nm > range.min ? -cfg_.torque_limit_Nm : range.min;
+    brake_max_Nm_ = cfg_.safestop_max_torque_Nm < torque_hi_Nm_ ? cfg_.safestop_max_torque_Nm : torque_hi_Nm_;
     state_ = NodeState::kDisabled;
     fault_ = FaultRecord<Scalar>{};
     initialised_ = true;
@@ -387,9 +393,8 @@ class FirmwareNode {
       return BeginStop(FaultCode::kCouplingLost, -1, o.coupling_ratio, cfg_.coupling_warn_ratio, out);
     }
     // The command, clamped to the limit and to what the drive's frame can carry.
-    const auto& range = drives_.config().profile.torque_Nm;
-    const Scalar hi = cfg_.torque_limit_Nm < range.max ? cfg_.torque_limit_Nm : range.max;
-    const Scalar lo = -cfg_.torque_limit_Nm > range.min ? -cfg_.torque_limit_Nm : range.min;
+    const Scalar hi = torque_hi_Nm_;
+    const Scalar lo = torque_lo_Nm_;
     rec_.command_Nm.setZero();
     bool clamped = o.torque_limited;
     for (int a = 0; a < kM; ++a) {
@@ -428,9 +433,9 @@ class FirmwareNode {
     // What the drive applies is the decoded 12-bit value: keep that, not
     // just the value sent, within the limit.
     const auto& range = drives_.config().profile.torque_Nm;
-    const Scalar hi = cfg_.torque_limit_Nm < range.max ? cfg_.torque_limit_Nm : range.max;
-    const Scalar lo = -cfg_.torque_limit_Nm > range.min ? -cfg_.torque_limit_Nm : range.min;
-    for (int i = 0; i < N; ++i) rec_.command_Nm(i) = range.WithinAfterQuantisation(rec_.command_Nm(i), lo, hi);
+    for (int i = 0; i < N; ++i) {
+      rec_.command_Nm(i) = range.WithinAfterQuantisation(rec_.command_Nm(i), torque_lo_Nm_, torque_hi_Nm_);
+    }
     drives_.EncodeTorques(rec_.command_Nm, out);
     for (int i = 0; i < N; ++i) watch_[static_cast<std::size_t>(i)].command_Nm = rec_.command_Nm(i);
     rec_.sent_torque = true;
@@ -501,10 +506,7 @@ class FirmwareNode {
         rec_.q_rad(j) = watch_[static_cast<std::size_t>(j)].q_rad;
         rec_.dq_rad_s(j) = dq;
         slow = slow && std::fabs(dq) < cfg_.safestop_done_speed_rad_s;
-        const Scalar range_max = drives_.config().profile.torque_Nm.max;
-        Scalar m = cfg_.safestop_max_torque_Nm;
-        if (cfg_.torque_limit_Nm < m) m = cfg_.torque_limit_Nm;
-        if (range_max < m) m = range_max;
+        const Scalar m = brake_max_Nm_;
         const Scalar t = -cfg_.safestop_kd_Nms * dq;
         rec_.command_Nm(j) = t > m ? m : (t < -m ? -m : t);
       }
@@ -557,6 +559,9 @@ class FirmwareNode {
   Scalar period_s_{Scalar(0.001)};
   Scalar jump_rate_rad_{};
   Scalar jump_floor_rad_{};
+  Scalar torque_hi_Nm_{};  // command bounds (Init)
+  Scalar torque_lo_Nm_{};
+  Scalar brake_max_Nm_{};  // |braking torque| bound (Init)
   NodeState state_ = NodeState::kDisabled;
   StopPhase stop_phase_ = StopPhase::kZeroTorque;
   std::uint64_t cycle_ = 0;

@@ -4,7 +4,8 @@
 # build (cmake --preset release && cmake --build --preset release).
 #   sim/regenerate_results.sh            # everything (about 5 minutes on 2 cores)
 # Writes docs/results/<scenario>/{overview.png,cylinder.png,summary.json},
-# docs/results/basin-*.{png,csv}, two animations (docs/results/<scenario>/animation.gif)
+# docs/results/basin-*.{png,csv}, two animations (docs/results/<scenario>/animation.gif),
+# the null-space sweeps and four animations (docs/results/null-space/)
 # and prints the summary table as Markdown.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -60,6 +61,21 @@ sim/claim_maps.sh
 # The null-space task (m > l), before and after: 16 sweeps of 21 x 21 cells, 20 s each
 # (about 2.5 minutes on 2 cores); docs/results/null-space/, table printed.
 sim/null_space_sweeps.sh >&2
+
+# The null-space task in motion (issue #10 item 4): two cells of the four-link-p3 start x rate
+# sweep (docs/results/null-space/four-link-p3-rate-{off,on}.csv), each before (task off) and
+# after (on): an escape (start 3pi/10, rate -0.4 rad/s: off leaves the envelope at 7.287 s, on
+# bounded) and a tracking case (start 2pi/5, rate -0.1 rad/s: bounded in both). Scenarios
+# sim/scenarios/null-space/ns-four-link-p3-{escape,track}-{off,on}.yaml; same fps and size as
+# above (0.4 and 1.1 MB); docs/results/null-space/animation-four-link-p3-*.gif.
+for c in escape track; do
+  for on in off on; do
+    name=ns-four-link-p3-$c-$on
+    echo "== animation $name" >&2
+    "$sim" run "sim/scenarios/null-space/$name.yaml" --out "$tmp/anim-$name" --animate --animate-fps 10 --animate-size 360 --quiet
+    cp "$tmp/anim-$name/animation.gif" "$out/null-space/animation-four-link-p3-$c-$on.gif"
+  done
+done
 
 # The table.
 python3 - "$out" <<'PY'

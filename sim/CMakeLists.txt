@@ -9,7 +9,8 @@ target_include_directories(agat_sim_headers INTERFACE ${CMAKE_CURRENT_SOURCE_DIR
 target_link_libraries(agat_sim_headers INTERFACE agat_core)
 
 add_library(agat_sim STATIC src/scenario.cpp src/runner.cpp src/outputs.cpp src/sweep.cpp src/sweep_reference.cpp
-                            src/plant_node.cpp src/sil.cpp src/fault_injection.cpp src/animation.cpp)
+                            src/plant_node.cpp src/sil.cpp src/fault_injection.cpp src/animation.cpp
+                            src/prediction.cpp)
 target_link_libraries(agat_sim PUBLIC agat_sim_headers agat_config agat_hal_inproc yaml-cpp Threads::Threads)
 target_compile_options(agat_sim PRIVATE -Wall -Wextra -Werror -Wno-maybe-uninitialized)
 target_compile_definitions(agat_sim PRIVATE

@@ -68,6 +68,11 @@ agat_unit_test(test_model_monitor test_model_monitor.cpp)
 # The null-space task of Theorem 2 for m > l (issue #10).
 agat_unit_test(test_null_space test_null_space.cpp)
 target_compile_definitions(test_null_space PRIVATE AGAT_SOURCE_SCENARIOS_DIR="${PROJECT_SOURCE_DIR}/sim/scenarios")
+# The prediction before arming (issue #10 item 2).
+agat_unit_test(test_arming_prediction test_arming_prediction.cpp)
+target_link_libraries(test_arming_prediction PRIVATE agat_config)
+agat_counting_allocator(test_arming_prediction)
+target_compile_definitions(test_arming_prediction PRIVATE AGAT_SOURCE_SCENARIOS_DIR="${PROJECT_SOURCE_DIR}/sim/scenarios")
 # Float over long runs: a node at k = 1e8, a joint after 1e6 revolutions.
 agat_unit_test(test_long_run test_long_run.cpp)
 # The product image's cycle (firmware/board/board_app.hpp) against the

@@ -108,6 +108,8 @@ void RequireSame(const fw::NodeConfig<float>& g, const fw::NodeConfig<float>& r)
   CHECK(Same(s.arm_min_coupling_ratio, t.arm_min_coupling_ratio));
   CHECK(Same(s.model_check_dv_rad_s, t.model_check_dv_rad_s));
   CHECK(s.model_check_window_periods == t.model_check_window_periods);
+  CHECK(Same(s.predict_horizon_s, t.predict_horizon_s));
+  CHECK(s.predict_steps_per_cycle == t.predict_steps_per_cycle);
   CHECK(g.master_id == r.master_id);
   CHECK(g.board.status_id == r.board.status_id);
   CHECK(g.board.command_id == r.board.command_id);

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "agat_fw.hpp"
+#include "fw/arming_prediction.hpp"
 #include "fw/mit_drive_set.hpp"
 #include "fw/reference.hpp"
 #include "socketcan_port.hpp"
@@ -194,6 +195,18 @@ int CheckConfig(const fw::NodeConfig<double>& c, const std::string& name) {
   } else {
     std::printf("  coupling: sigma_min(M21) is checked at arming (>= %g of max |M(0)|) and every period\n",
                 c.supervisor.arm_min_coupling_ratio);
+  }
+  // The prediction before arming (fw/arming_prediction.hpp).
+  if (c.supervisor.predict_horizon_s > 0.0 && c.supervise) {
+    const long h = std::lround(c.supervisor.predict_horizon_s * c.rate_hz);
+    const long per = static_cast<long>(c.supervisor.predict_steps_per_cycle);
+    const long cycles = static_cast<long>(fw::ArmingPrediction<double, 2, 1>::Cycles(h, c.supervisor.predict_steps_per_cycle));
+    std::printf("  prediction before arming: %g s (%ld periods) at %ld model steps per cycle: %ld arming cycles, "
+                "%ld of them zero torque (%.3f s); refuses (210) a predicted escape\n",
+                c.supervisor.predict_horizon_s, h, per, cycles, cycles - 1, static_cast<double>(cycles - 1) / c.rate_hz);
+  } else {
+    std::printf("  prediction before arming: off (supervisor.predict_horizon_s = %g%s)\n",
+                c.supervisor.predict_horizon_s, c.supervise ? "" : ", supervisor off");
   }
   // Bus load at 1 Mbit/s: per period one command (8 bytes) and one reply (6) per drive.
   const FrameBits cmd = BitsOf(8);

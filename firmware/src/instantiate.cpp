@@ -102,6 +102,10 @@ template class ReferenceClock<double>;
 template class MultiTurnPosition<float>;
 template class MultiTurnPosition<double>;
 template struct NullSpaceTask<float>;
+template class ArmingPrediction<float, 2, 1>;
+template class ArmingPrediction<double, 2, 1>;
+template class ArmingPrediction<float, 3, 1>;
+template class ArmingPrediction<double, 4, 2>;
 }  // namespace fw
 
 #include "fw/board_protocol.hpp"

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -193,19 +194,53 @@ std::string AxisLabel(const std::string& q) {
   return q + "(0) [" + (q[0] == 'd' ? "rad/s" : "rad") + "]";
 }
 
+struct SweepExtras {
+  double predict_horizon_s = 0.0;  // > 0: the prediction before arming per cell
+  std::string predict_scalar = "float";
+  std::vector<std::string> model_mass_scale;  // "J=F": the firmware model's link J (one-based) F times as heavy
+};
+
 int SweepCommand(const std::string& scenario_path, const std::vector<std::string>& grids, const std::string& out_dir,
-                 int threads, double duration_s, bool plot) {
+                 int threads, double duration_s, bool plot, const SweepExtras& extras) {
   sim::Scenario s = sim::LoadScenario(scenario_path);
   if (grids.size() != 2) throw std::invalid_argument("sweep: give exactly two --grid axes");
   const sim::GridAxis x = sim::ParseGridAxis(grids[0]);
   const sim::GridAxis y = sim::ParseGridAxis(grids[1]);
   if (duration_s > 0.0) s.duration_s = duration_s;
+  for (const std::string& m : extras.model_mass_scale) {
+    const auto eq = m.find('=');
+    std::size_t used = 0;
+    int joint = 0;
+    double factor = 0.0;
+    try {
+      if (eq == std::string::npos) throw std::invalid_argument(m);
+      joint = std::stoi(m.substr(0, eq), &used);
+      if (used != eq) throw std::invalid_argument(m);
+      factor = std::stod(m.substr(eq + 1), &used);
+      if (used != m.size() - eq - 1) throw std::invalid_argument(m);
+    } catch (const std::exception&) {
+      throw std::invalid_argument("--model-mass-scale '" + m + "': expected JOINT=FACTOR, e.g. 2=1.1");
+    }
+    sim::ScaleModelMass(&s, joint - 1, factor);
+  }
+  sim::SweepPrediction predict;
+  if (extras.predict_horizon_s > 0.0) {
+    predict.horizon_s = extras.predict_horizon_s;
+    predict.envelope_rad_s = s.fw.supervisor.dq_envelope_rad_s;
+    if (!std::isfinite(predict.envelope_rad_s)) {
+      throw std::invalid_argument("--predict needs a finite limits.dq_envelope_rad_s in " + scenario_path);
+    }
+    predict.scalar = extras.predict_scalar == "double" ? sim::PredictScalar::kDouble : sim::PredictScalar::kFloat;
+  }
   const auto t0 = std::chrono::steady_clock::now();
-  const auto cells = sim::Sweep(s, x, y, threads, [&](long done, long total) {
-    std::fprintf(stderr, "\rsweep %s: %ld/%ld cells (%.0f%%)", s.name.c_str(), done, total,
-                 100.0 * static_cast<double>(done) / static_cast<double>(total));
-    if (done == total) std::fprintf(stderr, "\n");
-  });
+  const auto cells = sim::Sweep(
+      s, x, y, threads,
+      [&](long done, long total) {
+        std::fprintf(stderr, "\rsweep %s: %ld/%ld cells (%.0f%%)", s.name.c_str(), done, total,
+                     100.0 * static_cast<double>(done) / static_cast<double>(total));
+        if (done == total) std::fprintf(stderr, "\n");
+      },
+      extras.predict_horizon_s > 0.0 ? &predict : nullptr);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   sim::StagingDir stage(out_dir);
   WriteText(stage.File("sweep.csv"), sim::SweepCsv(cells));
@@ -299,6 +334,16 @@ int main(int argc, char** argv) {
   sweep->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::Range(1, 256));
   sweep->add_option("--duration", duration_s, "override duration_s for every cell")->check(CLI::PositiveNumber);
   sweep->add_flag("--no-plot", no_plot, "skip the heatmap PNG");
+  SweepExtras extras;
+  sweep->add_option("--predict", extras.predict_horizon_s,
+                    "also run the firmware's prediction before arming over this horizon [s] per cell "
+                    "(envelope: limits.dq_envelope_rad_s); adds the predict* columns")
+      ->check(CLI::PositiveNumber);
+  sweep->add_option("--predict-scalar", extras.predict_scalar, "float (the MCU's, default) or double")
+      ->check(CLI::IsMember({"float", "double"}));
+  sweep->add_option("--model-mass-scale", extras.model_mass_scale,
+                    "JOINT=FACTOR: the firmware model's link JOINT (one-based) FACTOR times as heavy (mass and "
+                    "inertia); the plant unchanged");
 
   CLI11_PARSE(app, argc, argv);
   try {
@@ -311,7 +356,7 @@ int main(int argc, char** argv) {
     }
     if (*join) return RunCommand(scenario, out_dir, plot, quiet, join_src, animate);
     if (*list) return ListCommand();
-    if (*sweep) return SweepCommand(scenario, grids, out_dir, threads, duration_s, !no_plot);
+    if (*sweep) return SweepCommand(scenario, grids, out_dir, threads, duration_s, !no_plot, extras);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "agat-sim: %s\n", e.what());
     return 1;

@@ -111,7 +111,7 @@ CellClass Classify(const Scenario& s, const RunResult& r) {
 }
 
 std::vector<Cell> Sweep(const Scenario& base, const GridAxis& x, const GridAxis& y, int threads,
-                        const std::function<void(long, long)>& progress) {
+                        const std::function<void(long, long)>& progress, const SweepPrediction* predict) {
   const long total = static_cast<long>(x.n) * y.n;
   std::vector<Cell> cells(static_cast<std::size_t>(total));
   std::atomic<long> next{0};
@@ -130,6 +130,10 @@ std::vector<Cell> Sweep(const Scenario& base, const GridAxis& x, const GridAxis&
         SetQuantity(&s, y.quantity, c.y);
         c.result = Run(s, nullptr);
         c.cls = Classify(s, c.result);
+        if (predict != nullptr) {
+          c.prediction = Predict(s, predict->horizon_s, predict->envelope_rad_s, predict->scalar);
+          c.predicted = true;
+        }
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(failure_mutex);
         failure = e.what();
@@ -159,8 +163,10 @@ std::vector<Cell> Sweep(const Scenario& base, const GridAxis& x, const GridAxis&
 }
 
 std::string SweepCsv(const std::vector<Cell>& cells) {
-  std::string out =
-      "x,y,class,final_abs_e,t_converge_s,max_abs_u1_Nm,max_abs_dq1_rad_s,t_escape_s,stop,t_envelope_s\n";
+  bool predicted = false;
+  for (const Cell& c : cells) predicted = predicted || c.predicted;
+  std::string out = "x,y,class,final_abs_e,t_converge_s,max_abs_u1_Nm,max_abs_dq1_rad_s,t_escape_s,stop,t_envelope_s";
+  out += predicted ? ",predict,predict_t_s,predict_joint,predict_cause\n" : "\n";
   for (const Cell& c : cells) {
     const SummaryAccumulator& m = c.result.summary;
     AppendNumber(&out, c.x);
@@ -180,6 +186,15 @@ std::string SweepCsv(const std::vector<Cell>& cells) {
     out += c.result.faults.empty() ? c.result.stop_reason : c.result.faults.front().name;
     out += ',';
     if (m.t_envelope_s()) AppendNumber(&out, *m.t_envelope_s());
+    if (predicted) {
+      const PredictionResult& p = c.prediction;
+      out += c.predicted ? (p.refused ? ",refuse," : ",accept,") : ",,";
+      if (p.refused) AppendNumber(&out, p.t_s);
+      out += ',';
+      if (p.refused && p.joint >= 0) out += std::to_string(p.joint + 1);
+      out += ',';
+      if (p.refused) out += fw::ErrorName(p.cause);
+    }
     out += '\n';
   }
   return out;

@@ -14,8 +14,8 @@ namespace {
 
 // Tripwires: a new field in the configuration must be written out here (and
 // compared in tests/test_board_config.cpp). The sizes are GCC's on x86-64.
-static_assert(sizeof(fw::SupervisorConfig<float>) == 100, "SupervisorConfig changed: update BoardConfigHeader");
-static_assert(sizeof(fw::NodeConfig<float>) == 1072, "NodeConfig changed: update BoardConfigHeader");
+static_assert(sizeof(fw::SupervisorConfig<float>) == 108, "SupervisorConfig changed: update BoardConfigHeader");
+static_assert(sizeof(fw::NodeConfig<float>) == 1080, "NodeConfig changed: update BoardConfigHeader");
 
 // A float literal that is exactly the float nearest to v (what Cast<float>
 // gives), or the infinity.
@@ -132,6 +132,8 @@ std::string BoardConfigHeader(const fw::NodeConfig<double>& c, const std::string
   o.Set("supervisor.arm_min_coupling_ratio", s.arm_min_coupling_ratio);
   o.Set("supervisor.model_check_dv_rad_s", s.model_check_dv_rad_s);
   o.SetInt("supervisor.model_check_window_periods", s.model_check_window_periods);
+  o.Set("supervisor.predict_horizon_s", s.predict_horizon_s);
+  o.SetInt("supervisor.predict_steps_per_cycle", s.predict_steps_per_cycle);
   o.SetInt("master_id", c.master_id);
   for (int i = 0; i < fw::kMaxJoints; ++i) {
     const auto& d = c.drives[static_cast<std::size_t>(i)];

@@ -35,6 +35,7 @@ const CountKey kCountKeys[] = {
     {"tx_full_fault_periods", &Sup::tx_full_fault_periods},
     {"safestop_timeout_periods", &Sup::safestop_timeout_periods},
     {"model_check_window_periods", &Sup::model_check_window_periods},
+    {"predict_steps_per_cycle", &Sup::predict_steps_per_cycle},
 };
 const ValueKey kValueKeys[] = {
     {"stale_min_torque_Nm", &Sup::stale_min_torque_Nm, false},
@@ -48,6 +49,7 @@ const ValueKey kValueKeys[] = {
     {"arm_max_speed_rad_s", &Sup::arm_max_speed_rad_s, true},
     {"arm_min_coupling_ratio", &Sup::arm_min_coupling_ratio, false},
     {"model_check_dv_rad_s", &Sup::model_check_dv_rad_s, true},
+    {"predict_horizon_s", &Sup::predict_horizon_s, false},
 };
 // `limits:` keys and the members they set.
 const ValueKey kLimitKeys[] = {
@@ -184,6 +186,14 @@ void ReadSupervisor(const Field& f, fw::NodeConfig<double>* c) {
   if (c->supervisor.jump_margin < 1.0) {
     (f.Has("jump_margin") ? f.Child("jump_margin") : f).Fail("jump_margin must be >= 1");
   }
+  if (f.Has("predict_horizon_s") && !(c->supervisor.predict_horizon_s <= Sup::kMaxPredictHorizon_s)) {
+    f.Child("predict_horizon_s").Fail("must be at most 3600 s (0 = no prediction before arming; got " +
+                                      f.Child("predict_horizon_s").node().Scalar() + ")");
+  }
+  if (f.Has("predict_steps_per_cycle") && c->supervisor.predict_steps_per_cycle < 2U) {
+    f.Child("predict_steps_per_cycle").Fail("must be >= 2 (model steps per arming cycle; got " +
+                                            f.Child("predict_steps_per_cycle").node().Scalar() + ")");
+  }
 }
 
 void ReadDrives(const Field& f, fw::NodeConfig<double>* c) {
@@ -252,6 +262,8 @@ std::string BadSupervisorKey(const Sup& s) {
     if (s.*k.member == 0) return std::string("supervisor.") + k.name;
   }
   if (!(s.jump_margin >= 1.0)) return "supervisor.jump_margin";
+  if (!(s.predict_horizon_s <= Sup::kMaxPredictHorizon_s)) return "supervisor.predict_horizon_s";
+  if (s.predict_steps_per_cycle < 2U) return "supervisor.predict_steps_per_cycle";
   return "supervisor";
 }
 

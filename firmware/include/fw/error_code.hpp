@@ -48,6 +48,7 @@ enum class ErrorCode : std::uint16_t {
   kNonFiniteOutput = 44,      // NaN/Inf in the computed torque
   kNotInitialised = 45,       // law used before a successful Init()
   kNullSpaceInvalid = 46,     // the null-space task: a gain negative or not finite, a posture not finite, or m = l
+  kPredictedEscape = 47,      // the prediction before arming: an actuated joint's predicted |dq| leaves the envelope
 
   // Reference.
   kReferenceInvalid = 60,     // a non-finite or out-of-range reference parameter
@@ -97,6 +98,7 @@ constexpr const char* ErrorName(ErrorCode code) {
     case ErrorCode::kNonFiniteOutput: return "non_finite_output";
     case ErrorCode::kNotInitialised: return "not_initialised";
     case ErrorCode::kNullSpaceInvalid: return "null_space_invalid";
+    case ErrorCode::kPredictedEscape: return "predicted_escape";
     case ErrorCode::kReferenceInvalid: return "reference_invalid";
     case ErrorCode::kPeriodInvalid: return "period_invalid";
     case ErrorCode::kLimitInvalid: return "limit_invalid";

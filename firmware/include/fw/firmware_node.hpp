@@ -24,6 +24,15 @@
 // arm_max_speed_rad_s (218), every actuated |q| within travel_limit_rad
 // (219), the coupling ratio at least arm_min_coupling_ratio (220); then
 // run. The first running cycle is the one in which the last reply arrived.
+// With supervisor.predict_horizon_s > 0 (supervised), the pose check is
+// followed by the prediction (fw/arming_prediction.hpp): the closed loop on
+// the model from the measured state over the horizon, at most
+// predict_steps_per_cycle model steps per cycle, zero torque commanded to
+// every drive in the cycles it spans; a predicted escape latches 210
+// (reference_infeasible, cause predicted_escape, value = the predicted
+// escape time after the first torque, joint = the actuated joint) before
+// any torque; accepted, the run starts in the prediction's last cycle.
+// Horizon 0 (the default): no prediction, the arming of before, bit for bit.
 //
 // Start() resets everything a run needs (the monitors, the persistence
 // counters, the step index, the stop sequencer): a run after Clear() is a
@@ -60,6 +69,7 @@
 #include "fw/error_code.hpp"
 #include "fw/feedback_monitor.hpp"
 #include "fw/arming_check.hpp"
+#include "fw/arming_prediction.hpp"
 #include "fw/bus_monitor.hpp"
 #include "fw/mit_drive_set.hpp"
 #include "fw/model_monitor.hpp"
@@ -121,6 +131,11 @@ class FirmwareNode {
     period_s_ = Scalar(1) / timing.rate_hz;
     monitor_.Init(cfg_, drives_, period_s_);
     model_.Init(control_.params(), cfg_.model_check_window_periods, cfg_.model_check_dv_rad_s, period_s_);
+    // The prediction's horizon in periods, and the cycles it spans.
+    predict_.Init(control_.params());
+    predict_steps_ = static_cast<std::int64_t>(std::llround(static_cast<double>(cfg_.predict_horizon_s) *
+                                                            static_cast<double>(timing.rate_hz)));
+    predict_cycles_ = ArmingPrediction<Scalar, N, L>::Cycles(predict_steps_, cfg_.predict_steps_per_cycle);
     // Per joint, derived once: the command bounds (the limit and what the
     // drive's frame can carry, in the model's convention), the braking
     // bound, and the velocity envelope (at most 90 % of the drive's
@@ -147,6 +162,11 @@ class FirmwareNode {
   const SupervisorConfig<Scalar>& supervisor_config() const { return cfg_; }
   const ControlStep<Scalar, N, L>& control() const { return control_; }
   const ModelMonitor<Scalar, N>& model_monitor() const { return model_; }
+  // The prediction before arming: its verdict (kIdle when off), the
+  // horizon in periods and the arming cycles it spans (Init).
+  const PredictionVerdict<Scalar>& prediction() const { return predict_.verdict(); }
+  std::int64_t prediction_steps() const { return predict_steps_; }
+  std::int64_t prediction_cycles() const { return predict_cycles_; }
   // The bounds in force (model convention), per joint.
   Scalar torque_hi_Nm(int joint) const { return torque_hi_Nm_(joint); }
   Scalar torque_lo_Nm(int joint) const { return torque_lo_Nm_(joint); }
@@ -168,6 +188,9 @@ class FirmwareNode {
     cycle_ = 0;
     phase_ = 0;
     k_ = 0;
+    predicting_ = false;
+    predict_cycle_ = 0;
+    predict_.Init(control_.params());
     stop_requested_ = false;
     finished_ = false;
     ran_ = false;
@@ -284,6 +307,7 @@ class FirmwareNode {
       ++phase_;
       return N;
     }
+    if (predicting_) return PredictionCycle(out);
     if (drives_.AllFresh()) {
       for (int i = 0; i < N; ++i) {
         if (drives_.feedback(i).at_limit) return BeginStop(FaultCode::kArmStateInvalid, i, Scalar(1), Scalar(0), out);
@@ -291,13 +315,19 @@ class FirmwareNode {
       if (supervise_) {
         const ArmVerdict<Scalar> v = CheckArmingPose(drives_, control_, cfg_, period_s_);
         if (v.code != FaultCode::kNone) return BeginStop(v.code, v.joint, v.value, v.threshold, out);
+        if (predict_cycles_ > 0) {
+          // From the state of this reply; the cycles the prediction spans
+          // before this one's successor are free motion (zero torque).
+          VecN q;
+          VecN dq;
+          drives_.State(&q, &dq);
+          predict_.Begin(q, dq, predict_cycles_ - 1, predict_steps_, k_first_);
+          predicting_ = true;
+          predict_cycle_ = 0;
+          return PredictionCycle(out);
+        }
       }
-      state_ = NodeState::kRunning;
-      ran_ = true;
-      monitor_.Reset(drives_);
-      model_.Reset();
-      k_ = k_first_;
-      return RunningCycle(out);
+      return StartRunning(out);
     }
     if (phase_++ >= cfg_.arm_timeout_periods) {
       int silent = -1;
@@ -308,6 +338,46 @@ class FirmwareNode {
                        static_cast<Scalar>(cfg_.arm_timeout_periods), out);
     }
     return 0;
+  }
+
+  int StartRunning(Frames* out) {
+    state_ = NodeState::kRunning;
+    ran_ = true;
+    monitor_.Reset(drives_);
+    model_.Reset();
+    k_ = k_first_;
+    return RunningCycle(out);
+  }
+
+  // One arming cycle of the prediction: at most predict_steps_per_cycle
+  // model steps. Refused: 210 before any torque. Accepted: the run starts
+  // in this cycle (fresh feedback needed, as for arming). Otherwise zero
+  // torque to every drive (its reply is the next cycle's feedback).
+  int PredictionCycle(Frames* out) {
+    ++predict_cycle_;
+    const PredictionVerdict<Scalar>& v = predict_.Advance(&control_, clocks_, torque_lo_Nm_, torque_hi_Nm_,
+                                                           envelope_rad_s_, period_s_, cfg_.predict_steps_per_cycle);
+    if (v.state == PredictionState::kRefused) {
+      predicting_ = false;
+      return BeginStop(FaultCode::kReferenceInfeasible, v.joint, v.t_s, v.threshold_rad_s, out, v.cause);
+    }
+    if (v.state == PredictionState::kAccepted) {
+      predicting_ = false;
+      if (!drives_.AllFresh()) {
+        int silent = -1;
+        for (int i = 0; i < N && silent < 0; ++i) {
+          if (!drives_.feedback(i).fresh) silent = i;
+        }
+        return BeginStop(FaultCode::kArmTimeout, silent, static_cast<Scalar>(predict_cycle_),
+                         static_cast<Scalar>(predict_cycles_), out);
+      }
+      return StartRunning(out);
+    }
+    drives_.ClearFresh();
+    rec_.command_Nm.setZero();
+    drives_.EncodeTorques(rec_.command_Nm, torque_lo_Nm_, torque_hi_Nm_, out, &rec_.command_Nm);
+    rec_.sent_torque = true;  // zero
+    return N;
   }
 
   int RunningCycle(Frames* out) {
@@ -517,6 +587,11 @@ class FirmwareNode {
   Record rec_{};
   FeedbackMonitor<Scalar, N> monitor_{};
   ModelMonitor<Scalar, N> model_{};
+  ArmingPrediction<Scalar, N, L> predict_{};
+  std::int64_t predict_steps_ = 0;   // the horizon in periods (Init)
+  std::int64_t predict_cycles_ = 0;  // the arming cycles it spans (Init; 0: off)
+  std::int64_t predict_cycle_ = 0;   // this arming's prediction cycles so far
+  bool predicting_ = false;
   SafeStopSequencer stop_{};
   FaultRecord<Scalar> fault_{};
   BusReport bus_{};

@@ -52,7 +52,9 @@ enum class FaultCode : std::uint16_t {
   kTravelLimit = 207,          // |q| of an actuated joint beyond the travel limit
   kTorqueSaturated = 208,      // the demand above the torque limit for torque_fault_periods
   kCouplingLost = 209,         // coupling below the warning level for coupling_fault_periods, or the law refused
-  kReferenceInfeasible = 210,  // the reference's speed or acceleration beyond its bound: refused at arming
+  kReferenceInfeasible = 210,  // refused at arming: the reference's speed or acceleration beyond its bound, or
+                               // (predict_horizon_s > 0) the predicted |dq| of an actuated joint leaves the
+                               // envelope (cause predicted_escape; value: the predicted time [s]; joint: which)
   kOverruns = 211,             // overrun_fault_periods consecutive loop overruns
   kBusOff = 212,               // the CAN controller is bus-off
   kBusErrors = 213,            // bus errors (error frames) in bus_error_fault_periods consecutive periods
@@ -180,6 +182,12 @@ struct SupervisorConfig {
   // every joint at most model_check_dv_rad_s (+inf: computed, never a fault).
   Scalar model_check_dv_rad_s = std::numeric_limits<Scalar>::infinity();
   std::uint32_t model_check_window_periods = 50;
+  // The prediction before arming (fw/arming_prediction.hpp): the closed loop
+  // on the model from the measured state over this horizon (0: off, today's
+  // arming bit for bit), at most predict_steps_per_cycle model steps per
+  // arming cycle (>= 2; zero torque is commanded meanwhile).
+  Scalar predict_horizon_s = Scalar(0);
+  std::uint32_t predict_steps_per_cycle = 10;
 
   template <typename Other>
   SupervisorConfig<Other> Cast() const {
@@ -209,6 +217,8 @@ struct SupervisorConfig {
     o.arm_min_coupling_ratio = static_cast<Other>(arm_min_coupling_ratio);
     o.model_check_dv_rad_s = static_cast<Other>(model_check_dv_rad_s);
     o.model_check_window_periods = model_check_window_periods;
+    o.predict_horizon_s = static_cast<Other>(predict_horizon_s);
+    o.predict_steps_per_cycle = predict_steps_per_cycle;
     return o;
   }
 
@@ -221,7 +231,7 @@ struct SupervisorConfig {
     }
     const Scalar finite[] = {stale_min_torque_Nm, jump_margin, coupling_warn_ratio, ref_max_speed_rad_s,
                              ref_max_accel_rad_s2, safestop_kd_Nms, safestop_max_torque_Nm,
-                             safestop_done_speed_rad_s, arm_min_coupling_ratio};
+                             safestop_done_speed_rad_s, arm_min_coupling_ratio, predict_horizon_s};
     for (Scalar v : finite) {
       if (!std::isfinite(v) || v < Scalar(0)) return false;
     }
@@ -232,8 +242,12 @@ struct SupervisorConfig {
     for (std::uint32_t c : counts) {
       if (c == 0) return false;
     }
+    // At most an hour of prediction; at least 2 steps per cycle (one for
+    // the cycle's own free motion).
+    if (!(predict_horizon_s <= kMaxPredictHorizon_s) || predict_steps_per_cycle < 2U) return false;
     return jump_margin >= Scalar(1);
   }
+  static constexpr Scalar kMaxPredictHorizon_s = Scalar(3600);
 };
 
 // The latched fault: what, when, and the values that raised it.

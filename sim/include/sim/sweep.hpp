@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/prediction.hpp"
 #include "sim/runner.hpp"
 #include "sim/scenario.hpp"
 
@@ -51,17 +52,30 @@ struct Cell {
   double y = 0.0;
   CellClass cls = CellClass::kNotConverged;
   RunResult result;
+  bool predicted = false;       // the prediction before arming was run for this cell
+  PredictionResult prediction;  // (agat-sim sweep --predict)
+};
+
+// The prediction before arming for every cell (from the cell's initial
+// state, with the cell's firmware part): sim::Predict.
+struct SweepPrediction {
+  double horizon_s = 0.0;
+  double envelope_rad_s = 0.0;
+  PredictScalar scalar = PredictScalar::kFloat;
 };
 
 // Runs every cell (x-major: cell index = ix * ny + iy). progress(done, total)
 // is called from the calling thread about twice a second and at the end.
+// With `predict`, each cell's prediction too.
 std::vector<Cell> Sweep(const Scenario& base, const GridAxis& x, const GridAxis& y, int threads,
-                        const std::function<void(long, long)>& progress);
+                        const std::function<void(long, long)>& progress, const SweepPrediction* predict = nullptr);
 
 // The sweep as CSV text (header x,y,class,final_abs_e,t_converge_s,
 // max_abs_u1_Nm,max_abs_dq1_rad_s,t_escape_s,stop,t_envelope_s; the last:
 // first time |dq_act| left the envelope limits.dq_envelope_rad_s, empty if
-// never or if the envelope is infinite).
+// never or if the envelope is infinite). Cells with a prediction add the
+// columns predict (accept / refuse), predict_t_s, predict_joint (one-based,
+// empty when not about one joint) and predict_cause.
 std::string SweepCsv(const std::vector<Cell>& cells);
 
 }  // namespace sim

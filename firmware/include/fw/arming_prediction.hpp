@@ -1,0 +1,218 @@
+// The prediction before arming (issue #10 item 2): before the first torque,
+// the closed loop is integrated on the firmware's own model from the
+// measured state, over a horizon, and a reference whose predicted |dq| of an
+// actuated joint leaves the velocity envelope is refused (the node latches
+// FaultCode::kReferenceInfeasible, 210, with cause ErrorCode::kPredictedEscape
+// and the predicted escape time in the fault record).
+//
+// What is integrated is the loop the node will run, sampled as the node
+// samples it: per control period the law (the node's own ControlStep, with
+// the references sampled at the integer step by the node's ReferenceClocks),
+// the torque clamped to the node's command bounds and held over the period
+// (zero-order hold), then one classical RK4 step of the model's forward
+// dynamics (fw::ChainModel, the parameters the law uses). Before the closed
+// loop, `free_steps` periods of zero torque: the arming cycles that the
+// prediction itself takes (the drives are commanded zero torque meanwhile),
+// so that the predicted run starts where the arm will be at the first torque.
+//
+// Checks per period, in the node's order: the state finite, every actuated
+// |dq| below its envelope (the running check of fault 206), the law's
+// refusal (coupling lost, non-finite). The first to fail refuses, with the
+// predicted time since the first torque.
+//
+// Bounded time: Advance() takes at most `max_steps` model steps (one law
+// evaluation and four forward-dynamics evaluations each); the node calls it
+// once per arming cycle with supervisor.predict_steps_per_cycle. Cost on the
+// host and on the Cortex-M4F: README "Performance", docs/results.md.
+//
+// Platform-free, fixed-size Eigen, no heap, no exceptions.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+#include "fw/chain_model.hpp"
+#include "fw/control_step.hpp"
+#include "fw/error_code.hpp"
+#include "fw/reference.hpp"
+
+namespace fw {
+
+enum class PredictionState : std::uint8_t {
+  kIdle = 0,      // not begun
+  kRunning = 1,   // begun, steps remain
+  kAccepted = 2,  // the horizon reached with every check passed
+  kRefused = 3,   // a check failed: see joint, t_s, cause
+};
+
+template <typename Scalar>
+struct PredictionVerdict {
+  PredictionState state = PredictionState::kIdle;
+  int joint = -1;              // refused on the envelope: the actuated joint (zero-based); else -1
+  Scalar t_s{};                // refused: predicted time of the failure after the first torque [s]
+  Scalar dq_rad_s{};           // refused on the envelope: that joint's predicted velocity then
+  Scalar threshold_rad_s{};    // refused on the envelope: its envelope
+  Scalar max_abs_dq_act_rad_s{};  // the largest predicted actuated |dq| so far
+  ErrorCode cause = ErrorCode::kOk;  // kPredictedEscape, or the law's refusal code, or kNonFiniteOutput
+  std::int64_t steps_done = 0;       // model steps taken (free + closed loop)
+};
+
+template <typename Scalar, int N, int L>
+class ArmingPrediction {
+ public:
+  static constexpr int kM = N - L;
+  using VecN = Eigen::Matrix<Scalar, N, 1>;
+  using Verdict = PredictionVerdict<Scalar>;
+  using Clocks = std::array<ReferenceClock<Scalar>, L>;
+
+  // The number of arming cycles a prediction of horizon_steps periods takes
+  // at steps_per_cycle (>= 2) model steps per cycle, the run starting in the
+  // last of them: the smallest P >= 1 with P * C >= (P - 1) + H (the P - 1
+  // earlier cycles are free-motion steps to integrate too). 0 when H = 0.
+  static std::int64_t Cycles(std::int64_t horizon_steps, std::uint32_t steps_per_cycle) {
+    if (horizon_steps <= 0) return 0;
+    const std::int64_t c = static_cast<std::int64_t>(steps_per_cycle);
+    if (c < 2) return -1;
+    if (horizon_steps <= c) return 1;
+    return (horizon_steps - 1 + (c - 2)) / (c - 1);  // ceil((H - 1) / (C - 1))
+  }
+
+  void Init(const ChainParams<Scalar, N>& model) {
+    model_.Set(model);
+    verdict_ = Verdict{};
+  }
+
+  // From the measured state: free_steps periods of zero torque, then
+  // horizon_steps periods of the closed loop, the run's step k_first first.
+  void Begin(const VecN& q_rad, const VecN& dq_rad_s, std::int64_t free_steps, std::int64_t horizon_steps,
+             std::int64_t k_first = 0) {
+    q_rad_ = q_rad;
+    dq_rad_s_ = dq_rad_s;
+    free_left_ = free_steps > 0 ? free_steps : 0;
+    horizon_steps_ = horizon_steps > 0 ? horizon_steps : 0;
+    i_ = 0;
+    k_first_ = k_first;
+    verdict_ = Verdict{};
+    verdict_.state = PredictionState::kRunning;
+  }
+
+  // At most max_steps model steps. `control` is the node's control step (its
+  // output is scratch); bounds and envelope per joint, as the node uses them.
+  // CALLED IN THE REAL-TIME CONTEXT: no allocation, no I/O, bounded by max_steps.
+  const Verdict& Advance(ControlStep<Scalar, N, L>* control, const Clocks& clocks, const VecN& torque_lo_Nm,
+                         const VecN& torque_hi_Nm, const VecN& envelope_rad_s, Scalar period_s,
+                         std::uint32_t max_steps) {
+    if (verdict_.state != PredictionState::kRunning) return verdict_;
+    const auto& part = control->partition();
+    if (free_left_ == 0 && i_ >= horizon_steps_) {  // a zero horizon: the measured state only
+      if (Check(part, envelope_rad_s, period_s)) verdict_.state = PredictionState::kAccepted;
+      return verdict_;
+    }
+    for (std::uint32_t n = 0; n < max_steps; ++n) {
+      if (free_left_ > 0) {  // an arming cycle: zero torque
+        Rk4(VecN::Zero(), period_s);
+        --free_left_;
+        ++verdict_.steps_done;
+      } else {
+        // The running checks at step i (t = i * period after the first torque).
+        if (!Check(part, envelope_rad_s, period_s)) return verdict_;
+        std::array<ReferenceSample<Scalar>, L> refs;
+        for (std::size_t j = 0; j < static_cast<std::size_t>(L); ++j) refs[j] = clocks[j].Sample(k_first_ + i_);
+        const auto& o = control->Step(refs, q_rad_, dq_rad_s_, period_s);
+        if (o.state == ControlState::kStopped) return Refuse(-1, Scalar(0), Scalar(0), period_s, o.code);
+        VecN tau = VecN::Zero();
+        for (int a = 0; a < kM; ++a) {
+          const int j = part.Act(a);
+          const Scalar u = o.torque_Nm(a);
+          tau(j) = u > torque_hi_Nm(j) ? torque_hi_Nm(j) : (u < torque_lo_Nm(j) ? torque_lo_Nm(j) : u);
+        }
+        Rk4(tau, period_s);
+        ++i_;
+        ++verdict_.steps_done;
+      }
+      if (free_left_ == 0 && i_ >= horizon_steps_) {  // the state at the horizon, checked as well
+        if (Check(part, envelope_rad_s, period_s)) verdict_.state = PredictionState::kAccepted;
+        return verdict_;
+      }
+    }
+    return verdict_;
+  }
+
+  // The whole prediction at once (host tools, tests, benchmarks): Begin and
+  // Advance until done. Not for the real-time path when the horizon is long.
+  const Verdict& Run(ControlStep<Scalar, N, L>* control, const Clocks& clocks, const VecN& q_rad,
+                     const VecN& dq_rad_s, const VecN& torque_lo_Nm, const VecN& torque_hi_Nm,
+                     const VecN& envelope_rad_s, Scalar period_s, std::int64_t horizon_steps) {
+    Begin(q_rad, dq_rad_s, 0, horizon_steps);
+    while (verdict_.state == PredictionState::kRunning) {
+      Advance(control, clocks, torque_lo_Nm, torque_hi_Nm, envelope_rad_s, period_s, 1000U);
+    }
+    return verdict_;
+  }
+
+  const Verdict& verdict() const { return verdict_; }
+  // The predicted state (where the prediction is now).
+  const VecN& q_rad() const { return q_rad_; }
+  const VecN& dq_rad_s() const { return dq_rad_s_; }
+
+ private:
+  // The node's running checks on the predicted state at step i_: finite,
+  // every actuated |dq| below its envelope. False: refused.
+  bool Check(const JointPartition<N, L>& part, const VecN& envelope_rad_s, Scalar period_s) {
+    if (!q_rad_.allFinite() || !dq_rad_s_.allFinite()) {
+      Refuse(-1, Scalar(0), Scalar(0), period_s, ErrorCode::kNonFiniteOutput);
+      return false;
+    }
+    for (int a = 0; a < kM; ++a) {
+      const int j = part.Act(a);
+      const Scalar v = dq_rad_s_(j);
+      const Scalar av = std::fabs(v);
+      verdict_.max_abs_dq_act_rad_s = av > verdict_.max_abs_dq_act_rad_s ? av : verdict_.max_abs_dq_act_rad_s;
+      if (!(av < envelope_rad_s(j))) {  // at or above, as the running check (206)
+        Refuse(j, v, envelope_rad_s(j), period_s, ErrorCode::kPredictedEscape);
+        return false;
+      }
+    }
+    return true;
+  }
+
+  const Verdict& Refuse(int joint, Scalar dq, Scalar threshold, Scalar period_s, ErrorCode cause) {
+    verdict_.state = PredictionState::kRefused;
+    verdict_.joint = joint;
+    verdict_.t_s = static_cast<Scalar>(i_) * period_s;
+    verdict_.dq_rad_s = dq;
+    verdict_.threshold_rad_s = threshold;
+    verdict_.cause = cause;
+    return verdict_;
+  }
+
+  // One RK4 step of the model with the torque held.
+  void Rk4(const VecN& tau_Nm, Scalar dt_s) {
+    const Scalar h = dt_s / Scalar(2);
+    const VecN& q = q_rad_;
+    const VecN& v = dq_rad_s_;
+    const VecN a1 = model_.Acceleration(q, v, tau_Nm);
+    const VecN v2 = v + h * a1;
+    const VecN a2 = model_.Acceleration(q + h * v, v2, tau_Nm);
+    const VecN v3 = v + h * a2;
+    const VecN a3 = model_.Acceleration(q + h * v2, v3, tau_Nm);
+    const VecN v4 = v + dt_s * a3;
+    const VecN a4 = model_.Acceleration(q + dt_s * v3, v4, tau_Nm);
+    const Scalar w = dt_s / Scalar(6);
+    q_rad_ = q + w * (v + Scalar(2) * v2 + Scalar(2) * v3 + v4);
+    dq_rad_s_ = v + w * (a1 + Scalar(2) * a2 + Scalar(2) * a3 + a4);
+  }
+
+  ChainModel<Scalar, N> model_{};
+  VecN q_rad_ = VecN::Zero();
+  VecN dq_rad_s_ = VecN::Zero();
+  std::int64_t free_left_ = 0;
+  std::int64_t horizon_steps_ = 0;
+  std::int64_t i_ = 0;
+  std::int64_t k_first_ = 0;
+  Verdict verdict_{};
+};
+
+}  // namespace fw

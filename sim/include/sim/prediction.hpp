@@ -1,0 +1,43 @@
+// The firmware's prediction before arming (fw/arming_prediction.hpp) for a
+// scenario, on the host: from the scenario's initial state, with the
+// firmware part's model, law, references and limits, over a horizon, in
+// float (as the MCU runs it) or double (as agat-fw does). The sweeps use it
+// to count the prediction's false refusals and false accepts against the
+// simulator (sim/prediction_sweeps.sh, docs/results.md "Predicting the
+// internal dynamics before arming").
+#pragma once
+
+#include <string>
+
+#include "fw/error_code.hpp"
+#include "sim/scenario.hpp"
+
+namespace sim {
+
+enum class PredictScalar { kFloat, kDouble };
+
+struct PredictionResult {
+  bool refused = false;
+  double t_s = 0.0;   // refused: the predicted time of the escape (or of the law's refusal) after the first torque
+  int joint = -1;     // refused on the envelope: the actuated joint, zero-based; -1 otherwise
+  fw::ErrorCode cause = fw::ErrorCode::kOk;  // predicted_escape, or the law's refusal code
+  double max_abs_dq_act_rad_s = 0.0;         // the largest predicted actuated |dq|
+  long steps = 0;                            // model steps taken
+};
+
+// Every actuated joint's envelope is envelope_rad_s (e.g. the scenario's
+// limits.dq_envelope_rad_s, as the direct loop's classification uses, or
+// the node's fw::NodeConfig::EnvelopeOf); the torque is clamped to
+// +-supervisor.torque_limit_Nm (the control step's clamp). No free-motion
+// steps: the run's first torque is at the initial state, as in `agat-sim run`.
+// Throws std::runtime_error when the control step refuses the scenario.
+PredictionResult Predict(const Scenario& s, double horizon_s, double envelope_rad_s,
+                         PredictScalar scalar = PredictScalar::kFloat);
+
+// The firmware's model of link `joint` (zero-based) made `factor` times as
+// heavy: its mass and its inertia about the hinge (a uniform rod's I = m l^2 / 3
+// scales with m); the plant (s->links) is unchanged. Throws
+// std::invalid_argument for a joint the model lacks or a factor <= 0.
+void ScaleModelMass(Scenario* s, int joint, double factor);
+
+}  // namespace sim

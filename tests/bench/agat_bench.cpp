@@ -26,6 +26,8 @@
 #include <vector>
 
 #include "fw/agat_law.hpp"
+#include "fw/arming_prediction.hpp"
+#include "fw/control_step.hpp"
 #include "fw/mit_protocol.hpp"
 #include "fw/chain_model.hpp"
 #include "fw/pendubot_model.hpp"
@@ -194,6 +196,27 @@ struct Tables {
   ChainTable<kChainN, kChainL> chain;
 };
 
+// One model step of the prediction before arming (fw/arming_prediction.hpp)
+// from table entry i: the law through ControlStep<S, 2, 1> (seed fig. 3,
+// rotating reference sampled by its ReferenceClock), the clamp, one RK4 step
+// of ChainModel<S, 2> (four Acceleration calls) and the envelope checks. The
+// envelope and bounds are wide, so every step is taken. A horizon of H
+// periods costs H such steps (1 s at 1 kHz: 1000).
+template <typename S>
+struct PredictStepKernel {
+  const PendubotTable<S>* t;
+  fw::ControlStep<S, 2, 1>* control;
+  const std::array<fw::ReferenceClock<S>, 1>* clocks;
+  fw::ArmingPrediction<S, 2, 1>* predict;
+  double Eval(std::size_t i) const {
+    using V = Eigen::Matrix<S, 2, 1>;
+    const V wide = V::Constant(static_cast<S>(1e9));
+    predict->Begin(t->q[i], t->dq[i], 0, 1, static_cast<std::int64_t>(i));
+    const auto& v = predict->Advance(control, *clocks, -wide, wide, wide, static_cast<S>(0.001), 1U);
+    return static_cast<double>(predict->dq_rad_s()(0)) + static_cast<double>(v.steps_done);
+  }
+};
+
 struct BaselineKernel {
   const PendubotTable<double>* t;
   double Eval(std::size_t i) const { return t->q[i](0) + t->dq[i](1); }
@@ -317,9 +340,31 @@ constexpr KernelInfo kKernels[] = {
     {"law_float", "PendubotAgatLaw<float>::Compute (Theorem 1)", "<= 600"},
     {"chain_forward_dynamics_n4", "ChainModel<double, 4>::Acceleration (extra)", "-"},
     {"chain_law_n4_l2", "ChainAgatLaw<double, 4, 2>::Compute, passive {2, 3} (extra)", "-"},
+    {"predict_step_float", "ArmingPrediction<float, 2, 1>: one model step (law + RK4 of 4 accelerations + checks; x1000 = 1 s horizon at 1 kHz)", "-"},
+    {"predict_step_double", "ArmingPrediction<double, 2, 1>: the same in double (agat-fw)", "-"},
     {"frame_codec", "MIT/AK command encode + decode and reply encode + decode (one drive, one period)", "-"},
     {"baseline", "harness overhead: load one table entry, accumulate", "-"},
 };
+
+template <typename S>
+Stats MeasurePredictStep(const PendubotTable<S>& table, long iterations, int repeats) {
+  const fw::PendubotParams<double> p = sim::SeedPendubot1();
+  const fw::AgatGains<double> g = sim::SeedFig3Stabilise().gains;
+  fw::ControlStep<S, 2, 1> control;
+  const std::array<int, 1> passive{1};
+  const std::array<fw::AgatGains<S>, 1> gains{g.Cast<S>()};
+  const std::array<fw::Reference<S>, 1> refs{fw::Reference<S>::Rotation(S(0), S(1))};
+  fw::ControlLimits<S> limits;
+  limits.torque_Nm = static_cast<S>(12);
+  std::array<fw::ReferenceClock<S>, 1> clocks;
+  fw::ArmingPrediction<S, 2, 1> predict;
+  if (control.Init(fw::ChainFromPendubot(p.Cast<S>()), passive, gains, refs, limits) != fw::ErrorCode::kOk ||
+      clocks[0].Init(refs[0], static_cast<S>(1000)) != fw::ErrorCode::kOk) {
+    return {0.0, 0.0, 0.0, std::nan("")};
+  }
+  predict.Init(control.params());
+  return Measure(PredictStepKernel<S>{&table, &control, &clocks, &predict}, iterations, repeats);
+}
 
 Stats RunKernel(const std::string& name, const Tables& t, long iterations, int repeats) {
   const fw::PendubotParams<double> p = sim::SeedPendubot1();
@@ -352,6 +397,8 @@ Stats RunKernel(const std::string& name, const Tables& t, long iterations, int r
     k.law.Init(BenchChainParams(), kChainPassive, BenchChainGains());
     return Measure(k, iterations, repeats);
   }
+  if (name == "predict_step_float") return MeasurePredictStep(t.pf, iterations, repeats);
+  if (name == "predict_step_double") return MeasurePredictStep(t.pd, iterations, repeats);
   if (name == "frame_codec") {
     return Measure(FrameCodecKernel{&t.pd, fw::DriveProfile<double>::Ak80_6()}, iterations, repeats);
   }

@@ -16,6 +16,8 @@ function(agat_pil_image_path var image doc)
 endfunction()
 agat_pil_image_path(AGAT_PIL_ELF agat-pil-smoke.elf
                     "PIL image: agat-pil-smoke.elf (tests/pil/mcu) from the cross build")
+agat_pil_image_path(AGAT_PIL_PREDICT_ELF agat-pil-predict.elf
+                    "PIL image of the prediction before arming: agat-pil-predict.elf (tests/pil/mcu) from the cross build")
 agat_pil_image_path(AGAT_PIL_TRAP_ELF agat-malloc-trap.elf
                     "PIL image that must trap in malloc: agat-malloc-trap.elf (tests/pil/mcu) from the cross build")
 agat_pil_image_path(AGAT_PIL_WATCHDOG_ELF agat-watchdog-boot.elf
@@ -53,6 +55,13 @@ add_test(NAME pil_instruction_count
 set_tests_properties(pil_instruction_count PROPERTIES
                      LABELS "pil;cross" TIMEOUT 150
                      ENVIRONMENT "QEMU=${agat_pil_qemu};NM=$<IF:$<BOOL:${AGAT_ARM_NM}>,${AGAT_ARM_NM},arm-none-eabi-nm>")
+# The same for the prediction before arming (fw/arming_prediction.hpp), float,
+# pendubot 1: horizons of 0.1 s and 1 s at 1 kHz (tests/pil/mcu/pil_predict.cpp).
+add_test(NAME pil_prediction_instruction_count
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/count_instructions.sh ${AGAT_PIL_PREDICT_ELF})
+set_tests_properties(pil_prediction_instruction_count PROPERTIES
+                     LABELS "pil;cross" TIMEOUT 400
+                     ENVIRONMENT "QEMU=${agat_pil_qemu};NM=$<IF:$<BOOL:${AGAT_ARM_NM}>,${AGAT_ARM_NM},arm-none-eabi-nm>;AGAT_COUNT_LABEL=instructions_per_prediction;AGAT_COUNT_TIMEOUT_S=300")
 
 # The MCU's printf-free formatter against glibc printf (host only, no QEMU).
 add_executable(test_decimal_format test_decimal_format.cpp $<TARGET_OBJECTS:agat_catch_main>)

@@ -16,6 +16,9 @@
 # usage: tests/pil/count_instructions.sh [ELF]
 #   default ELF: build/cross/tests/pil/mcu/agat-pil-smoke.elf
 #   QEMU, NM: override qemu-system-arm, arm-none-eabi-nm
+#   AGAT_COUNT_LABEL: the summary line's first word (default
+#     instructions_per_law_evaluation; the prediction's image:
+#     instructions_per_prediction); AGAT_COUNT_TIMEOUT_S: QEMU's limit (120)
 # Prints one line per case and a summary line:
 #   instructions_per_law_evaluation min <n> mean <n> max <n> cases <n>
 set -euo pipefail
@@ -48,7 +51,7 @@ out=$(mktemp)
 trap 'rm -f "$log" "$out"' EXIT
 
 status=0
-timeout -k 5 120 "$qemu" -M netduinoplus2 -nographic \
+timeout -k 5 "${AGAT_COUNT_TIMEOUT_S:-120}" "$qemu" -M netduinoplus2 -nographic \
   -semihosting-config enable=on,target=native -kernel "$elf" \
   -singlestep -d exec,nochain -D "$log" </dev/null >"$out" 2>&1 || status=$?
 if [ "$status" -ne 0 ] || ! grep -qx done "$out"; then
@@ -58,7 +61,7 @@ if [ "$status" -ne 0 ] || ! grep -qx done "$out"; then
 fi
 
 # Log lines: "Trace 0: 0x... [<flags>/<pc>/<...>/<...>] <symbol>".
-awk -v b="$begin" -v e="$end" '
+awk -v b="$begin" -v e="$end" -v label="${AGAT_COUNT_LABEL:-instructions_per_law_evaluation}" '
   /^Trace / {
     split($4, f, "/");
     pc = f[2];
@@ -75,5 +78,5 @@ awk -v b="$begin" -v e="$end" '
   }
   END {
     if (cases == 0) { print "count_instructions: FAIL: no marker pair in the exec log" > "/dev/stderr"; exit 1 }
-    printf "instructions_per_law_evaluation min %d mean %.1f max %d cases %d\n", min, sum / cases, max, cases
+    printf "%s min %d mean %.1f max %d cases %d\n", label, min, sum / cases, max, cases
   }' "$log"

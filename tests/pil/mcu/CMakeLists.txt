@@ -20,6 +20,9 @@ endfunction()
 # The AGAT law in float on the PIL table (pil_cases.hpp): tests/pil/pil_compare.cpp.
 agat_pil_image(agat-pil-smoke pil_smoke.cpp)
 
+# The prediction before arming in float, for its instruction count (pil_prediction_instruction_count).
+agat_pil_image(agat-pil-predict pil_predict.cpp)
+
 # A call to malloc must trap: run by the host PIL tests, expects "trap: malloc".
 agat_pil_image(agat-malloc-trap malloc_trap_check.cpp)
 

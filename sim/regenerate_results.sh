@@ -62,6 +62,11 @@ sim/claim_maps.sh
 # (about 2.5 minutes on 2 cores); docs/results/null-space/, table printed.
 sim/null_space_sweeps.sh >&2
 
+# The prediction before arming (issue #10 item 2): its false refusals and false accepts over
+# the null-space and seed-claim grids (every other point), exact model and m2 + 10 %
+# (about 10 minutes on 2 cores); docs/results/prediction/table.md, table printed.
+sim/prediction_sweeps.sh >&2
+
 # The null-space task in motion (issue #10 item 4): two cells of the four-link-p3 start x rate
 # sweep (docs/results/null-space/four-link-p3-rate-{off,on}.csv), each before (task off) and
 # after (on): an escape (start 3pi/10, rate -0.4 rad/s: off leaves the envelope at 7.287 s, on

@@ -197,6 +197,7 @@ std::string AxisLabel(const std::string& q) {
 struct SweepExtras {
   double predict_horizon_s = 0.0;  // > 0: the prediction before arming per cell
   std::string predict_scalar = "float";
+  double predict_envelope_fraction = 1.0;  // the prediction refuses at this fraction of the envelope
   std::vector<std::string> model_mass_scale;  // "J=F": the firmware model's link J (one-based) F times as heavy
 };
 
@@ -226,7 +227,7 @@ int SweepCommand(const std::string& scenario_path, const std::vector<std::string
   sim::SweepPrediction predict;
   if (extras.predict_horizon_s > 0.0) {
     predict.horizon_s = extras.predict_horizon_s;
-    predict.envelope_rad_s = s.fw.supervisor.dq_envelope_rad_s;
+    predict.envelope_rad_s = extras.predict_envelope_fraction * s.fw.supervisor.dq_envelope_rad_s;
     if (!std::isfinite(predict.envelope_rad_s)) {
       throw std::invalid_argument("--predict needs a finite limits.dq_envelope_rad_s in " + scenario_path);
     }
@@ -339,6 +340,10 @@ int main(int argc, char** argv) {
                     "also run the firmware's prediction before arming over this horizon [s] per cell "
                     "(envelope: limits.dq_envelope_rad_s); adds the predict* columns")
       ->check(CLI::PositiveNumber);
+  sweep->add_option("--predict-envelope-fraction", extras.predict_envelope_fraction,
+                    "the prediction refuses when a predicted |dq_act| reaches this fraction of the envelope "
+                    "(default 1; the simulator's classification keeps the whole envelope)")
+      ->check(CLI::Range(0.01, 1.0));
   sweep->add_option("--predict-scalar", extras.predict_scalar, "float (the MCU's, default) or double")
       ->check(CLI::IsMember({"float", "double"}));
   sweep->add_option("--model-mass-scale", extras.model_mass_scale,

@@ -19,7 +19,9 @@
 # inertia, --model-mass-scale 2=1.1; the plant unchanged: the law runs on the wrong model
 # in the simulator too, and the prediction predicts with it).
 # Writes docs/results/prediction/table.md (also printed) and keeps the per-cell CSVs in
-# docs/results/prediction/<model>/ only with KEEP_CSV=1.
+# docs/results/prediction/<model>/ only with KEEP_CSV=1. PREDICT_EXTRA: more agat-sim sweep
+# options for the prediction (empty by default; the ensemble / running-check experiment of
+# docs/results.md needs docs/results/prediction/ensemble-coupling-experiment.patch applied).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sim=build/release/sim/agat-sim
@@ -35,7 +37,7 @@ sweep() {  # tag scenario gridx gridy model(exact|m2)
   local extra=()
   [ "$5" = m2 ] && extra=(--model-mass-scale 2=1.1)
   nice -n 10 "$sim" sweep "$2" --grid "$3" --grid "$4" --duration 20 --no-plot --threads "$threads" \
-    --predict 20 "${extra[@]}" --out "$tmp/$5/$1" >/dev/null
+    --predict 20 ${PREDICT_EXTRA:-} "${extra[@]}" --out "$tmp/$5/$1" >/dev/null
 }
 for model in exact m2; do
   echo "== prediction sweeps, model $model" >&2

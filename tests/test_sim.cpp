@@ -308,7 +308,8 @@ TEST_CASE("every agat-sim command has --help", "[sim][cli]") {
   const Command list = Shell(kSim + " list");
   CHECK(list.status == 0);
   CHECK(list.output.find("seed-fig3-stabilise-bare.yaml") != std::string::npos);
-  CHECK(std::count(list.output.begin(), list.output.end(), '\n') == 12);
+  CHECK(list.output.find("three-link-realistic.yaml") != std::string::npos);
+  CHECK(std::count(list.output.begin(), list.output.end(), '\n') == 13);  // sim/scenarios/*.yaml
 }
 
 // Reference sweeps (issue #10 item 3): each ref_* quantity sets the reference

@@ -118,41 +118,77 @@ set_tests_properties(board_image_check PROPERTIES LABELS "cross" TIMEOUT 180)
 
 # The closed-loop PIL (issue #12, "Closed-loop PIL"; pil_closed_loop.cpp):
 # the product's cycle on QEMU (agat-fw-stm32-pil, tests/pil/mcu/board_pil.cpp:
-# the SLCAN-over-USART1 port instead of bxCAN), its frames to the emulated
-# AK80-6 drives through the bridge (pil_bridge.cpp) in lockstep, against the
-# host's float in-process SIL. Time budget: 2 s of simulated time per run
-# (2000 cycles plus arming); each run is bounded by --timeout-s and the
-# ctest TIMEOUT. A missing image FAILS.
+# the SLCAN-over-USART1 port instead of bxCAN, SysTick instead of QEMU 7.2's
+# broken TIM2), its frames to the emulated AK80-6 drives through the bridge
+# (pil_bridge.cpp) in lockstep, against the host's float in-process SIL.
+# Time budget: 2 s of simulated time per run (2002 cycles); measured 25 s of
+# wall time alone on this 2-core machine, 45 s with two runs and a sweep in
+# parallel; bound 300 s per run (--timeout-s) and by the ctest TIMEOUT. A
+# missing image FAILS.
 agat_pil_image_path(AGAT_PIL_FW_ELF agat-fw-stm32-pil.elf
                     "closed-loop PIL image: agat-fw-stm32-pil.elf (tests/pil/mcu) from the cross build")
 find_package(CLI11 REQUIRED)
 add_executable(pil_closed_loop pil_closed_loop.cpp pil_bridge.cpp)
 target_link_libraries(pil_closed_loop PRIVATE agat_sim agat_config CLI11::CLI11)
 target_compile_options(pil_closed_loop PRIVATE -Wall -Wextra -Werror -Wno-maybe-uninitialized)
-set(agat_pil_cl_args --elf ${AGAT_PIL_FW_ELF} --qemu ${agat_pil_qemu} --timeout-s ${AGAT_PIL_TIMEOUT_S}
+set(AGAT_PIL_CLOSED_LOOP_TIMEOUT_S 300 CACHE STRING "wall-clock bound per closed-loop PIL run, seconds")
+set(agat_pil_cl_args --elf ${AGAT_PIL_FW_ELF} --qemu ${agat_pil_qemu} --timeout-s ${AGAT_PIL_CLOSED_LOOP_TIMEOUT_S}
     --scenario ${PROJECT_SOURCE_DIR}/sim/scenarios/seed-fig3-stabilise-realistic.yaml
     --node ${CMAKE_CURRENT_SOURCE_DIR}/pil-fig3-stabilise-node.yaml --duration-s 2)
+math(EXPR agat_pil_cl_ctest_timeout "${AGAT_PIL_CLOSED_LOOP_TIMEOUT_S} + 30")
 add_test(NAME pil_closed_loop_stabilise COMMAND pil_closed_loop ${agat_pil_cl_args})
-# A frozen elbow encoder and dropped elbow replies from t = 1 s.
+# A frozen shoulder encoder (motor 1: its replies repeated bit for bit while
+# torque is applied -> 202 stale_feedback) and dropped elbow replies (-> 200
+# feedback_timeout), both from t = 1 s. (A frozen ELBOW encoder is not 202:
+# no torque is applied through the passive joint's drive; in the SIL the law
+# then drives the shoulder into 206 overspeed.)
 add_test(NAME pil_closed_loop_frozen_encoder
-         COMMAND pil_closed_loop ${agat_pil_cl_args} --fault freeze_motor=2 --fault from_s=1.0 --expect-fault 202)
+         COMMAND pil_closed_loop ${agat_pil_cl_args} --fault freeze_motor=1 --fault from_s=1.0 --expect-fault 202)
 add_test(NAME pil_closed_loop_dropped_replies
          COMMAND pil_closed_loop ${agat_pil_cl_args} --fault drop=1.0 --fault motor=2 --fault from_s=1.0
                  --expect-fault 200)
 set_tests_properties(pil_closed_loop_stabilise pil_closed_loop_frozen_encoder pil_closed_loop_dropped_replies
-                     PROPERTIES LABELS "pil;cross" TIMEOUT ${agat_pil_ctest_timeout})
+                     PROPERTIES LABELS "pil;cross" TIMEOUT ${agat_pil_cl_ctest_timeout})
 # Each check seen red, in CI (WILL_FAIL: these must fail): one hex digit of
-# one reply changed on the wire; the PIL's plant with link 2 10 % heavier; a
-# bound below the measured difference; the wrong fault code expected.
+# one reply changed on the wire (measured: the trajectory 4.5e-4 rad away at
+# step 1805); the PIL's plant with link 2 10 % heavier (0.20 rad); the wrong
+# fault code expected. (No "bound below the measured difference" case: the
+# measured difference is exactly 0, every torque code the M4F sent is the
+# host's, so no tolerance can be below it.)
 add_test(NAME pil_closed_loop_red_hex_digit COMMAND pil_closed_loop ${agat_pil_cl_args} --corrupt-hex-at-cycle 600)
 add_test(NAME pil_closed_loop_red_plant_mass COMMAND pil_closed_loop ${agat_pil_cl_args} --plant-m2-factor 1.1)
-add_test(NAME pil_closed_loop_red_bound COMMAND pil_closed_loop ${agat_pil_cl_args} --tolerance-rad 1e-12)
 add_test(NAME pil_closed_loop_red_fault_code
          COMMAND pil_closed_loop ${agat_pil_cl_args} --fault drop=1.0 --fault motor=2 --fault from_s=1.0
                  --expect-fault 202)
-set_tests_properties(pil_closed_loop_red_hex_digit pil_closed_loop_red_plant_mass pil_closed_loop_red_bound
-                     pil_closed_loop_red_fault_code
-                     PROPERTIES LABELS "pil;cross" TIMEOUT ${agat_pil_ctest_timeout} WILL_FAIL TRUE)
+set_tests_properties(pil_closed_loop_red_hex_digit pil_closed_loop_red_plant_mass pil_closed_loop_red_fault_code
+                     PROPERTIES LABELS "pil;cross" TIMEOUT ${agat_pil_cl_ctest_timeout} WILL_FAIL TRUE)
+
+# Instructions per cycle on the M4F (issue #12; a benchmark run as a test: it
+# fails if the markers or the exec log are missing or if the run differs
+# from the SIL, never on the number): pil_closed_loop --count-instructions,
+# 0.3 s with the
+# elbow's replies dropped from 0.15 s, so that arming, running, safe stop and
+# fault cycles are all counted; the pendubot and a 3-link chain
+# (agat-fw-stm32-pil-3link, sim/scenarios/three-link-realistic.yaml). The
+# issue's budget (3,000 instructions per running pendubot cycle without the
+# CAN driver) is NOT met: measured 5,015 median, 5,589 worst (docs/board.md,
+# "Instructions per cycle"); --budget-running 3000 shows it red.
+agat_pil_image_path(AGAT_PIL_FW3_ELF agat-fw-stm32-pil-3link.elf
+                    "closed-loop PIL image, 3 links: agat-fw-stm32-pil-3link.elf (tests/pil/mcu) from the cross build")
+find_program(AGAT_ARM_NM_FOR_COUNT arm-none-eabi-nm)
+set(agat_pil_count_args --count-instructions --duration-s 0.3 --timeout-s ${AGAT_PIL_CLOSED_LOOP_TIMEOUT_S}
+    --qemu ${agat_pil_qemu} --nm $<IF:$<BOOL:${AGAT_ARM_NM_FOR_COUNT}>,${AGAT_ARM_NM_FOR_COUNT},arm-none-eabi-nm>
+    --fault drop=1.0 --fault from_s=0.15 --expect-fault 200)
+add_test(NAME pil_cycle_instructions_pendubot
+         COMMAND pil_closed_loop ${agat_pil_count_args} --fault motor=2 --elf ${AGAT_PIL_FW_ELF}
+                 --scenario ${PROJECT_SOURCE_DIR}/sim/scenarios/seed-fig3-stabilise-realistic.yaml
+                 --node ${CMAKE_CURRENT_SOURCE_DIR}/pil-fig3-stabilise-node.yaml)
+add_test(NAME pil_cycle_instructions_three_link
+         COMMAND pil_closed_loop ${agat_pil_count_args} --fault motor=3 --elf ${AGAT_PIL_FW3_ELF}
+                 --scenario ${PROJECT_SOURCE_DIR}/sim/scenarios/three-link-realistic.yaml
+                 --node ${CMAKE_CURRENT_SOURCE_DIR}/pil-three-link-node.yaml)
+set_tests_properties(pil_cycle_instructions_pendubot pil_cycle_instructions_three_link
+                     PROPERTIES LABELS "pil;cross" TIMEOUT ${agat_pil_cl_ctest_timeout})
 
 # The PRODUCT image (agat-fw-stm32, no semihosting) on QEMU: its RCC / FLASH /
 # PWR / bxCAN / IWDG accesses against RM0090's addresses (typed into the
@@ -179,13 +215,3 @@ add_test(NAME pil_stack_paint_qemu
                  --objdump $<IF:$<BOOL:${AGAT_ARM_OBJDUMP}>,${AGAT_ARM_OBJDUMP},arm-none-eabi-objdump>
                  --nm $<IF:$<BOOL:${AGAT_ARM_NM}>,${AGAT_ARM_NM},arm-none-eabi-nm>)
 set_tests_properties(pil_stack_paint_qemu PROPERTIES LABELS "pil;cross" TIMEOUT ${agat_pil_ctest_timeout})
-# DISABLED (ctest lists them as "Disabled", never as passed) until the run
-# is fast enough for CI: under QEMU 7.2 the lockstep works but delivers
-# about 1 guest cycle per second (43 cycles in 60 s with -icount shift=0, 12
-# without), far from the 2000 cycles of the budget; the cause is not found
-# yet (the USART's one-character-at-a-time input, or TIM2's restart after
-# the gate). The image target agat-fw-stm32-pil is in
-# tests/pil/mcu/CMakeLists.txt.
-set_tests_properties(pil_closed_loop_stabilise pil_closed_loop_frozen_encoder pil_closed_loop_dropped_replies
-                     pil_closed_loop_red_hex_digit pil_closed_loop_red_plant_mass pil_closed_loop_red_bound
-                     pil_closed_loop_red_fault_code PROPERTIES DISABLED TRUE)

@@ -5,6 +5,7 @@
 #include <signal.h>
 #include <spawn.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -15,9 +16,11 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "fw/board_protocol.hpp"
 #include "sim/fault_injection.hpp"
@@ -137,6 +140,68 @@ void WriteAll(int fd, const std::string& s) {
   }
 }
 
+// Reads QEMU's exec log from `path` (a FIFO: blocks until QEMU opens it)
+// to its end, counting per marker pair. A line: "Trace 0: 0x<host> [<flags
+// 8 hex>/<pc 8 hex>/<...>/<...>] <symbol>".
+void CountExecLog(const std::string& path, std::uint32_t begin_pc, std::uint32_t end_pc, std::vector<long>* counts,
+                  std::vector<std::map<std::string, long>>* by_symbol, long* lines) {
+  const int fd = ::open(path.c_str(), O_RDONLY);
+  if (fd < 0) return;
+  std::vector<char> buf(1 << 20);
+  std::string partial;
+  bool inside = false;
+  long n = 0;
+  std::map<std::string, long> symbols;
+  auto line = [&](const char* b, std::size_t len) {
+    ++*lines;
+    const char* lb = static_cast<const char*>(std::memchr(b, '[', len));
+    if (lb == nullptr) return;
+    const char* sl = static_cast<const char*>(std::memchr(lb, '/', len - static_cast<std::size_t>(lb - b)));
+    if (sl == nullptr || static_cast<std::size_t>(sl - b) + 9u > len) return;
+    std::uint32_t pc = 0;
+    for (int i = 1; i <= 8; ++i) {
+      const int v = HexDigitValue(sl[i]);
+      if (v < 0) return;
+      pc = pc * 16u + static_cast<std::uint32_t>(v);
+    }
+    if (pc == begin_pc) {
+      inside = true;
+      n = 0;
+      symbols.clear();
+    } else if (pc == end_pc && inside) {
+      counts->push_back(n);
+      by_symbol->push_back(symbols);
+      inside = false;
+    } else if (inside) {
+      ++n;
+      // The function the PC is in: the log line's last field.
+      const char* rb = static_cast<const char*>(std::memchr(sl, ']', len - static_cast<std::size_t>(sl - b)));
+      std::string sym = "?";
+      if (rb != nullptr && static_cast<std::size_t>(rb - b) + 2u < len) sym.assign(rb + 2, b + len);
+      ++symbols[sym];
+    }
+  };
+  for (;;) {
+    const ssize_t r = ::read(fd, buf.data(), buf.size());
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) break;
+    std::size_t start = 0;
+    for (std::size_t i = 0; i < static_cast<std::size_t>(r); ++i) {
+      if (buf[i] != '\n') continue;
+      if (!partial.empty()) {
+        partial.append(buf.data() + start, i - start);
+        line(partial.data(), partial.size());
+        partial.clear();
+      } else {
+        line(buf.data() + start, i - start);
+      }
+      start = i + 1;
+    }
+    partial.append(buf.data() + start, static_cast<std::size_t>(r) - start);
+  }
+  ::close(fd);
+}
+
 }  // namespace
 
 std::string SlcanLine(std::uint32_t id, const std::uint8_t* data, int len) {
@@ -182,12 +247,39 @@ BridgeResult RunBridge(const sim::Scenario& scenario, const BridgeOptions& o) {
   Child qemu;
   // -icount: the guest's virtual time counts instructions (deterministic
   // and independent of this host's speed); sleep=off: a guest waiting in
-  // WFI for TIM2 jumps to the timer's deadline instead of waiting for it.
+  // WFI for its tick (SysTick) jumps to the deadline instead of waiting.
   std::vector<std::string> argv = {o.qemu, "-M", "netduinoplus2", "-nographic", "-monitor", "none", "-chardev",
                                     "socket,id=slcan,path=" + sock_path, "-serial", "chardev:slcan"};
   if (o.icount_shift >= 0) {
     argv.push_back("-icount");
     argv.push_back("shift=" + std::to_string(o.icount_shift) + ",align=off,sleep=off");
+  }
+  const std::string exec_fifo = o.work_dir + "/exec.fifo";
+  std::thread exec_reader;
+  // On every exit: QEMU ended first (its end closes the FIFO's write side),
+  // and a reader still blocked in open() (QEMU never opened the log) freed
+  // by a writer that opens and closes at once.
+  struct Joiner {
+    std::thread* t;
+    Child* child;
+    std::string fifo;
+    ~Joiner() {
+      if (!t->joinable()) return;
+      child->Kill();
+      const int w = ::open(fifo.c_str(), O_WRONLY | O_NONBLOCK);
+      if (w >= 0) ::close(w);
+      t->join();
+      ::unlink(fifo.c_str());
+    }
+  } joiner{&exec_reader, &qemu, exec_fifo};
+  if (o.count_instructions) {
+    ::unlink(exec_fifo.c_str());
+    if (::mkfifo(exec_fifo.c_str(), 0600) != 0) {
+      throw std::runtime_error("bridge: mkfifo " + exec_fifo + ": " + std::strerror(errno));
+    }
+    argv.insert(argv.end(), {"-singlestep", "-d", "exec,nochain", "-D", exec_fifo});
+    exec_reader = std::thread(CountExecLog, exec_fifo, o.marker_begin_pc, o.marker_end_pc, &res.cycle_instructions,
+                              &res.cycle_symbols, &res.exec_log_lines);
   }
   argv.push_back("-kernel");
   argv.push_back(o.elf);
@@ -307,6 +399,8 @@ BridgeResult RunBridge(const sim::Scenario& scenario, const BridgeOptions& o) {
   res.guest_cycles = g;
   res.wall_s = elapsed();
   qemu.Kill();
+  if (exec_reader.joinable()) exec_reader.join();  // QEMU's end closes the FIFO
+  ::unlink(exec_fifo.c_str());
   res.qemu_log = ReadFile(log_path);
   ::unlink(sock_path.c_str());
   return res;

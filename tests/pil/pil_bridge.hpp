@@ -8,7 +8,7 @@
 // The lockstep protocol (SLCAN lines, '\r'-terminated; see
 // hal/stm32f4/usart_slcan.hpp for the format's sources):
 //   guest, cycle g:  its frames ("tiiil<dd>"), then the Lawicel status
-//                    request "F", with TIM2 stopped until the answer;
+//                    request "F", with its tick (SysTick) stopped until the answer;
 //   bridge:          the frames to the drives in order (OnFrame), the
 //                    drives' replies through the fault injector, written as
 //                    't' lines; on g = start_cycle also the E2E start command
@@ -26,6 +26,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <utility>
 #include <vector>
@@ -50,6 +51,15 @@ struct BridgeOptions {
   // this node cycle (-1: none); the true plant's link-2 mass scaled.
   long corrupt_hex_at_cycle = -1;
   double plant_m2_factor = 1.0;
+  // The instruction count (pil_closed_loop --count-instructions): QEMU runs
+  // with one instruction per translation block and an exec log
+  // (-singlestep -d exec,nochain) into a FIFO that a thread of the bridge
+  // reads; the instructions executed strictly between the guest's marker
+  // calls (board_pil.cpp difference 7; the PCs of AgatPilCycleBegin and
+  // AgatPilCycleEnd, Thumb bit clear) are counted per guest cycle.
+  bool count_instructions = false;
+  std::uint32_t marker_begin_pc = 0;
+  std::uint32_t marker_end_pc = 0;
 };
 
 struct BridgeResult {
@@ -61,6 +71,12 @@ struct BridgeResult {
   long status_frames = 0;
   double wall_s = 0.0;
   std::string qemu_log;                        // QEMU's stdout/stderr
+  // With count_instructions: per guest cycle (index g, as guest_cycles
+  // counts them), the instructions between the markers.
+  std::vector<long> cycle_instructions;
+  // ... and per function (QEMU's symbol for the PC: self counts).
+  std::vector<std::map<std::string, long>> cycle_symbols;
+  long exec_log_lines = 0;
 };
 
 // Throws std::runtime_error with the reason (QEMU not found, no connection,

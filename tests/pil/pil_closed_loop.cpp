@@ -26,20 +26,25 @@
 //   5. with --expect-fault: the SIL's latched fault is that code, and the
 //      PIL's is the same, in the same cycle.
 // Why the PIL's node sees exactly what the SIL's sees: board_pil.cpp (the
-// lockstep gate: TIM2 stopped while the bridge answers; QEMU -icount) and
+// lockstep gate: the tick stopped while the bridge answers; QEMU -icount) and
 // pil_bridge.hpp (the order of frames, the start command's cycle).
 //
 // Seen red (tests/pil/CMakeLists.txt runs each with WILL_FAIL, so CI shows
 // that every check can fail): one hex digit of one reply changed on the wire
-// (--corrupt-hex-at-cycle: the trajectory check), a plant with link 2 10 %
-// heavier on the PIL side only (--plant-m2-factor 1.1: the trajectory and
-// state checks), a tolerance below the measured difference
-// (--tolerance-rad 1e-12), and the wrong expected fault code.
+// (--corrupt-hex-at-cycle 600: the trajectory check, 4.5e-4 rad), a plant
+// with link 2 10 % heavier on the PIL side only (--plant-m2-factor 1.1: the
+// trajectory check, 0.20 rad), and the wrong expected fault code. Measured
+// on seed-fig3-stabilise: the difference is exactly 0 rad (the torque codes
+// the M4F sends are the host's, cycle for cycle), the states identical.
 #include <CLI/CLI.hpp>
+
+#include <cxxabi.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <map>
 #include <exception>
 #include <filesystem>
 #include <string>
@@ -101,6 +106,120 @@ long FirstFault(const std::vector<sim::NodeCycleView>& v, std::size_t n, int* co
   return -1;
 }
 
+// The PC of `symbol` in `elf` (Thumb bit clear, as QEMU logs PCs), by nm.
+std::uint32_t SymbolPc(const std::string& nm, const std::string& elf, const std::string& symbol) {
+  const std::string cmd = pil::ShellQuote(nm) + " " + pil::ShellQuote(elf) + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) throw std::runtime_error("could not run " + nm);
+  char line[512];
+  std::uint32_t pc = 0;
+  bool found = false;
+  while (std::fgets(line, sizeof line, p) != nullptr) {
+    char name[400];
+    char type = 0;
+    unsigned long addr = 0;
+    if (std::sscanf(line, "%lx %c %399s", &addr, &type, name) == 3 && symbol == name) {
+      pc = static_cast<std::uint32_t>(addr) & ~1u;
+      found = true;
+    }
+  }
+  const int st = pclose(p);
+  if (st != 0 || !found) {
+    throw std::runtime_error("the marker " + symbol + " is not in " + elf + " (" + nm + " status " +
+                             std::to_string(st) + ")");
+  }
+  return pc;
+}
+
+bool IsPortSymbol(const std::string& sym) {
+  // hal::stm32f4::UsartSlcanPort<...>::* and hal::stm32f4::slcan::* (mangled).
+  return sym.find("UsartSlcanPort") != std::string::npos || sym.find("5slcan") != std::string::npos;
+}
+
+std::string Demangled(const std::string& sym) {
+  int st = 0;
+  char* d = abi::__cxa_demangle(sym.c_str(), nullptr, nullptr, &st);
+  std::string r = (st == 0 && d != nullptr) ? d : sym;
+  std::free(d);
+  if (r.size() > 110) r = r.substr(0, 107) + "...";
+  return r;
+}
+
+// Instructions per cycle by the node's state in that cycle (from its status
+// frame): min, median, max, of the whole cycle and of the cycle without the
+// PIL's own CAN port (UsartSlcanPort and its SLCAN codec: the product has
+// bxCAN there); the budget applies to the latter (the budget covers
+// the law, the drives, the supervisor, the codec and the telemetry). Guest
+// cycles before the start are "idle".
+bool ReportInstructions(const pil::BridgeResult& pr, long start_cycle, long budget_running) {
+  std::printf("instructions per cycle (QEMU exec log, %ld lines; %zu cycles counted of %ld guest cycles):\n",
+              pr.exec_log_lines, pr.cycle_instructions.size(), pr.guest_cycles);
+  struct Group {
+    std::string state;
+    std::vector<long> total, without_port;
+    std::map<std::string, long> symbols;
+  };
+  std::vector<Group> groups;
+  for (std::size_t g = 0; g < pr.cycle_instructions.size() && g < pr.cycle_symbols.size(); ++g) {
+    const long node = static_cast<long>(g) - start_cycle - 1;
+    if (node >= static_cast<long>(pr.cycles.size())) continue;
+    const std::string state = node >= 0 ? pr.cycles[static_cast<std::size_t>(node)].state : "idle (before the start)";
+    auto it = std::find_if(groups.begin(), groups.end(), [&](const Group& e) { return e.state == state; });
+    if (it == groups.end()) {
+      groups.push_back(Group{state, {}, {}, {}});
+      it = groups.end() - 1;
+    }
+    long port = 0;
+    for (const auto& kv : pr.cycle_symbols[g]) {
+      if (IsPortSymbol(kv.first)) port += kv.second;
+      it->symbols[kv.first] += kv.second;
+    }
+    it->total.push_back(pr.cycle_instructions[g]);
+    it->without_port.push_back(pr.cycle_instructions[g] - port);
+  }
+  bool ok = !groups.empty();
+  if (!ok) std::printf("FAIL: no cycle counted (no marker pair in the exec log)\n");
+  long running_max = -1;
+  auto stats = [](std::vector<long> v) {
+    std::sort(v.begin(), v.end());
+    char b[96];
+    std::snprintf(b, sizeof b, "min %6ld  median %6ld  max %6ld", v.front(), v[v.size() / 2], v.back());
+    return std::string(b);
+  };
+  for (const Group& e : groups) {
+    std::printf("  %-24s cycles %5zu  whole cycle: %s\n  %-24s              without the SLCAN port: %s\n",
+                e.state.c_str(), e.total.size(), stats(e.total).c_str(), "", stats(e.without_port).c_str());
+    if (e.state == "running") {
+      running_max = *std::max_element(e.without_port.begin(), e.without_port.end());
+      std::vector<std::pair<long, std::string>> top;
+      for (const auto& kv : e.symbols) top.emplace_back(kv.second, kv.first);
+      std::sort(top.rbegin(), top.rend());
+      std::printf("  running: instructions per cycle by function (self, mean over %zu cycles):\n", e.total.size());
+      for (std::size_t i = 0; i < top.size() && i < 16; ++i) {
+        std::printf("    %7.1f  %s%s\n", static_cast<double>(top[i].first) / static_cast<double>(e.total.size()),
+                    Demangled(top[i].second).c_str(), IsPortSymbol(top[i].second) ? "  [port]" : "");
+      }
+    }
+  }
+  if (running_max >= 0) {
+    // 168 MHz, 1 kHz: 168,000 clocks per period. CPI: 1 to 2 clocks per
+    // instruction (flash at 5 wait states behind the ART accelerator's
+    // prefetch and 1 KB instruction cache; VDIV/VSQRT 14 clocks, loads 2).
+    for (double cpi : {1.0, 1.5, 2.0}) {
+      const double load = static_cast<double>(running_max) * cpi / 168000.0;
+      std::printf("  running, worst cycle without the port at CPI %.1f: %.2f %% of a 1 kHz period at 168 MHz; the "
+                  "CPU allows up to %.0f Hz\n", cpi, 100.0 * load, 168.0e6 / (static_cast<double>(running_max) * cpi));
+    }
+  }
+  if (budget_running > 0) {
+    const bool in = running_max >= 0 && running_max <= budget_running;
+    std::printf("%s: running cycles (without the SLCAN port) within the budget of %ld instructions (worst %ld)\n",
+                in ? "ok" : "FAIL", budget_running, running_max);
+    ok = ok && in;
+  }
+  return ok;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -124,6 +243,13 @@ int main(int argc, char** argv) {
   app.add_option("--plant-m2-factor", bo.plant_m2_factor, "must-fail: the PIL plant's m2 scaled");
   app.add_option("--icount-shift", bo.icount_shift, "QEMU -icount shift (-1: no -icount)")->capture_default_str();
   app.add_option("--work-dir", work_dir, "for the socket and logs (default: a temporary directory)");
+  std::string nm = "arm-none-eabi-nm";
+  long budget_running = 0;
+  app.add_flag("--count-instructions", bo.count_instructions,
+               "also count the instructions of each cycle (QEMU -singlestep exec log; slow)");
+  app.add_option("--nm", nm, "arm-none-eabi-nm, for the marker symbols")->capture_default_str();
+  app.add_option("--budget-running", budget_running,
+                 "with --count-instructions: fail if a running cycle takes more instructions (0: no budget)");
   CLI11_PARSE(app, argc, argv);
 
   if (!pil::FileExists(bo.elf)) {
@@ -184,6 +310,10 @@ int main(int argc, char** argv) {
 
     // The PIL.
     bo.cycles = static_cast<long>(n_cycles);
+    if (bo.count_instructions) {
+      bo.marker_begin_pc = SymbolPc(nm, bo.elf, "AgatPilCycleBegin");
+      bo.marker_end_pc = SymbolPc(nm, bo.elf, "AgatPilCycleEnd");
+    }
     const pil::BridgeResult pr = pil::RunBridge(s, bo);
     std::printf("PIL (QEMU netduinoplus2, %s): %zu node cycles (%ld guest cycles), %ld SLCAN lines in, %ld out, "
                 "%.2f s wall for %.3f s simulated (%.2f x real time)\n",
@@ -235,6 +365,7 @@ int main(int argc, char** argv) {
     std::printf("  fault: SIL %d at cycle %ld, PIL %d at cycle %ld\n", sil_code, sil_at, pil_code, pil_at);
     if (expect_fault != 0) check(sil_code == expect_fault, "the SIL latched the expected fault " + std::to_string(expect_fault));
     check(sil_code == pil_code && sil_at == pil_at, "the same fault code in the same cycle");
+    if (bo.count_instructions) ok = ReportInstructions(pr, bo.start_cycle, budget_running) && ok;
   } catch (const std::exception& e) {
     std::printf("FAIL: %s\n", e.what());
     return 1;

@@ -42,23 +42,28 @@ target_compile_options(agat_pil_semihosting PRIVATE -fstack-usage -fcallgraph-in
 # tests/pil/pil-fig3-stabilise-node.yaml. board_pil.cpp lists every
 # difference from firmware/board/main.cpp. (The config tool is built by
 # firmware/board/CMakeLists.txt's agat_host_tools.)
-set(agat_pil_node_config ${PROJECT_SOURCE_DIR}/tests/pil/pil-fig3-stabilise-node.yaml)
-set(agat_pil_generated ${CMAKE_CURRENT_BINARY_DIR}/board-pil-generated)
-add_custom_command(
-  OUTPUT ${agat_pil_generated}/board_node_config.hpp
-  COMMAND ${CMAKE_COMMAND} -E make_directory ${agat_pil_generated}
-  COMMAND ${CMAKE_BINARY_DIR}/host-tools/firmware/config/agat-board-config ${agat_pil_node_config}
-          --out ${agat_pil_generated}/board_node_config.hpp
-  DEPENDS agat_host_tools ${agat_pil_node_config}
-  COMMENT "agat-board-config ${agat_pil_node_config}"
-  VERBATIM)
-add_custom_target(agat_pil_board_config_header DEPENDS ${agat_pil_generated}/board_node_config.hpp)
-# The test images' linker script, not the product's agat_fw_stm32.ld: the
-# product puts its stack in CCM RAM (0x1000 0000), which QEMU 7.2's
-# netduinoplus2 does not map: the first push faults and the core locks up
-# ("Lockup: can't escalate 3 to HardFault", SP = 0x1000ffe0). The stack in
-# SRAM is the PIL's fifth difference (board_pil.cpp).
-agat_mcu_image(agat-fw-stm32-pil board_pil.cpp ${PROJECT_SOURCE_DIR}/firmware/board/board_faults.cpp)
-add_dependencies(agat-fw-stm32-pil agat_pil_board_config_header)
-target_include_directories(agat-fw-stm32-pil PRIVATE ${PROJECT_SOURCE_DIR}/firmware/board ${agat_pil_generated})
-target_link_libraries(agat-fw-stm32-pil PRIVATE agat_hal_stm32f4)
+# The test images' linker script (agat_mcu_image), not the product's
+# agat_fw_stm32.ld: the product puts its stack in CCM RAM (0x1000 0000), which
+# QEMU 7.2's netduinoplus2 does not map: the first push faults and the core
+# locks up ("Lockup: can't escalate 3 to HardFault", SP = 0x1000ffe0). The
+# stack in SRAM is the PIL's fifth difference (board_pil.cpp).
+function(agat_pil_fw_image image node_config)
+  set(generated ${CMAKE_CURRENT_BINARY_DIR}/${image}-generated)
+  add_custom_command(
+    OUTPUT ${generated}/board_node_config.hpp
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${generated}
+    COMMAND ${CMAKE_BINARY_DIR}/host-tools/firmware/config/agat-board-config ${node_config}
+            --out ${generated}/board_node_config.hpp
+    DEPENDS agat_host_tools ${node_config}
+    COMMENT "agat-board-config ${node_config}"
+    VERBATIM)
+  add_custom_target(${image}_board_config_header DEPENDS ${generated}/board_node_config.hpp)
+  agat_mcu_image(${image} board_pil.cpp ${PROJECT_SOURCE_DIR}/firmware/board/board_faults.cpp)
+  add_dependencies(${image} ${image}_board_config_header)
+  target_include_directories(${image} PRIVATE ${PROJECT_SOURCE_DIR}/firmware/board ${generated})
+  target_link_libraries(${image} PRIVATE agat_hal_stm32f4)
+endfunction()
+# The pendubot (seed fig. 3 stabilisation) and a 3-link chain (joint 3
+# passive), for the closed-loop runs and the instruction counts.
+agat_pil_fw_image(agat-fw-stm32-pil ${PROJECT_SOURCE_DIR}/tests/pil/pil-fig3-stabilise-node.yaml)
+agat_pil_fw_image(agat-fw-stm32-pil-3link ${PROJECT_SOURCE_DIR}/tests/pil/pil-three-link-node.yaml)

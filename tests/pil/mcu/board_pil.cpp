@@ -37,9 +37,30 @@
 //   5. The stack in SRAM (the test images' linker script), not in CCM RAM:
 //      QEMU 7.2's netduinoplus2 does not map CCM (the product image's first
 //      push there locks the emulated core up).
-// QEMU's timer facts (hw/timer/stm32f2xx_timer.c): TIM2 counts at a fixed
-// 48 MHz and ignores PSC, ARR is 16 bits: the tick's rate is not the
-// board's, which the node never sees (it uses its configured period).
+//   6. The tick's source: SysTick, not TIM2. The cycle's accounting is the
+//      product's (TickTimer: MarkTick from the ISR, WaitTick, TakeOverrun,
+//      EndCycle); only the timer that raises it differs. QEMU 7.2's TIM2
+//      (hw/timer/stm32f2xx_timer.c, stm32f2xx_timer_set_alarm) arms each
+//      alarm at timer_mod(now + hit_time) with hit_time itself an absolute
+//      time, so every interrupt's deadline lies about twice as far from
+//      boot as the previous one: measured, 43 TIM2 interrupts (QEMU -d int)
+//      and then none within the run, whatever the guest writes. The TIM2
+//      driver is tested against the RM0090 model (tests/test_stm32f4_tick.cpp)
+//      and in the product image on QEMU (tests/pil/pil_product_check.py,
+//      its first ticks). SysTick (QEMU hw/timer/armv7m_systick.c, clocked
+//      by the SoC's 168 MHz sysclk with CLKSOURCE = 1) counts correctly.
+//      Facts, ARMv7-M Architecture Reference Manual (DDI 0403E) §B3.3.2,
+//      Table B3-7, and PM0214 §4.5: SYST_CSR 0xE000E010 (ENABLE bit 0,
+//      TICKINT 1, CLKSOURCE 2: the processor clock), SYST_RVR 0xE000E014
+//      (24-bit reload: the period is RVR + 1 clocks), SYST_CVR 0xE000E018
+//      (any write clears it and COUNTFLAG); SysTick is exception 15, its
+//      priority SHPR3 bits [31:24] (PM0214 §4.4.8); ICSR 0xE000ED04
+//      PENDSTCLR bit 25 (§4.4.3) drops a pending SysTick.
+//   7. Two empty, never-inlined calls around each cycle,
+//      AgatPilCycleBegin / AgatPilCycleEnd: the markers by which
+//      pil_closed_loop --count-instructions counts the cycle's instructions
+//      in QEMU's exec log (4 instructions per cycle of their own: the two
+//      calls and their returns, not counted).
 #include <atomic>
 #include <cstdint>
 
@@ -67,6 +88,22 @@ constexpr st::TickPlan kTick = st::PlanTick(st::TimerClockHz(42000000u, 4u), boa
 static_assert(kTick.ok() && kTick.psc == board_config::kTickPsc && kTick.arr == board_config::kTickArr,
               "the generated tick plan is the one for TIM2 at 2 x 42 MHz");
 constexpr std::uint32_t kPeriodUs = static_cast<std::uint32_t>(kTick.period_ns / 1000u);
+
+// SysTick (difference 6), on the 168 MHz processor clock.
+constexpr std::uint32_t kSystCsr = 0xE000E010u;
+constexpr std::uint32_t kSystRvr = 0xE000E014u;
+constexpr std::uint32_t kSystCvr = 0xE000E018u;
+constexpr std::uint32_t kScbIcsr = 0xE000ED04u;
+constexpr std::uint32_t kSystCsrEnable = 1u << 0;
+constexpr std::uint32_t kSystCsrTickint = 1u << 1;
+constexpr std::uint32_t kSystCsrClksource = 1u << 2;
+constexpr std::uint32_t kIcsrPendstclr = 1u << 25;
+constexpr std::uint64_t kSysclkHz = 168000000u;
+constexpr std::uint64_t kSysTickClocks = kSysclkHz * 1000u / board_config::kTickRate_mHz;
+static_assert(kSysTickClocks * board_config::kTickRate_mHz == kSysclkHz * 1000u,
+              "SysTick makes the configured rate exactly at 168 MHz");
+static_assert(kSysTickClocks >= 2u && kSysTickClocks - 1u <= 0xFFFFFFu, "SYST_RVR is 24 bits");
+constexpr std::uint32_t kSystReload = static_cast<std::uint32_t>(kSysTickClocks - 1u);
 constexpr std::uint32_t kMaxWakeupsPerTick = 64u;
 // The gate's bound, in port polls (each a few SR reads): far beyond any
 // host's answer under QEMU, and still finite.
@@ -93,8 +130,19 @@ std::uint32_t g_gate_timeouts = 0;  // visible in a debugger / the map file
 void WaitForInterrupt() { asm volatile("wfi"); }
 
 // The lockstep gate (difference 2 above).
+void StopTick() {
+  g_bus.Write32(kSystCsr, kSystCsrClksource);  // SysTick stopped: the host's time is not the guest's
+  g_bus.Write32(kScbIcsr, kIcsrPendstclr);
+}
+// A fresh period from here: the write to CVR clears it, and the count
+// restarts from RVR when enabled.
+void StartTick() {
+  g_bus.Write32(kSystCvr, 0u);
+  g_bus.Write32(kSystCsr, kSystCsrClksource | kSystCsrTickint | kSystCsrEnable);
+}
+
 void AwaitBridge() {
-  g_bus.Write32(st::kTim2Cr1, st::kTimCr1Urs);  // TIM2 stopped: the host's time is not the guest's
+  StopTick();
   const std::uint32_t before = g_port.status_replies();
   if (g_port.RequestStatus() == hal::CanStatus::kOk) {
     std::uint32_t i = 0;
@@ -107,18 +155,16 @@ void AwaitBridge() {
     }
     if (i == kMaxGatePolls) ++g_gate_timeouts;
   }
-  // A fresh period from here: UG re-initialises the counter (RM0090
-  // §18.4.6; with URS no update interrupt). Needed under QEMU 7.2, whose
-  // TIM2 counts from its start time on the virtual clock whether CEN is set
-  // or not: without UG the next tick is computed from a stale offset.
-  g_bus.Write32(st::kTim2Egr, st::kTimEgrUg);
-  g_bus.Write32(st::kTim2Cr1, st::kTimCr1Urs | st::kTimCr1Cen);
+  StartTick();
 }
 
 }  // namespace
 
 extern "C" {
-void TIM2_IRQHandler() { g_tick.OnTimerInterrupt(g_bus); }
+void SysTick_Handler() { g_tick.MarkTick(); }
+// Difference 7: the instruction count's markers.
+__attribute__((noinline, used)) void AgatPilCycleBegin() { asm volatile(""); }
+__attribute__((noinline, used)) void AgatPilCycleEnd() { asm volatile(""); }
 }
 
 int main() {
@@ -142,11 +188,16 @@ int main() {
       st::StartIwdg(bus, wd, 1000u) != st::BoardCode::kOk) {
     board::Stop(st::FaultKind::kHardFault);
   }
-  // 8. The tick.
-  if (g_tick.Start(bus, kTick) != st::BoardCode::kOk) board::Stop(st::FaultKind::kHardFault);
+  // 8. The tick (difference 6): SysTick at the tick's level (SHPR3 byte 3,
+  //    written after ConfigureInterruptPriorities set it to the lowest).
+  bus.Write32(st::kScbShpr3, (bus.Read32(st::kScbShpr3) & 0x00FFFFFFu) | (st::PriorityByte(st::kPriorityTick) << 24));
+  bus.Write32(kSystRvr, kSystReload);
+  StartTick();
   for (;;) {
     if (!g_tick.WaitTick(WaitForInterrupt, kMaxWakeupsPerTick)) continue;
+    AgatPilCycleBegin();
     g_app.Cycle(g_tick.TakeOverrun());
+    AgatPilCycleEnd();
     g_cycles.store(g_cycles.load(std::memory_order_relaxed) + 1u, std::memory_order_relaxed);
     const fw::NodeState s = g_app.node().state();
     kLed.Set(bus, s == fw::NodeState::kArming || s == fw::NodeState::kRunning || s == fw::NodeState::kSafeStop);

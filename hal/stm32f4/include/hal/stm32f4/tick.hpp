@@ -128,6 +128,14 @@ class TickTimer {
       return;
     }
     bus.Write32(kTim2Sr, kTimSrFlags & ~kTimSrUif);
+    MarkTick();
+  }
+
+  // The tick's accounting, from the ISR of the timer that paces the cycle
+  // (OnTimerInterrupt above, after the flag; the closed-loop PIL image's
+  // SysTick handler, tests/pil/mcu/board_pil.cpp). CALLED IN INTERRUPT
+  // CONTEXT.
+  void MarkTick() {
     const std::uint32_t raised = raised_.load(std::memory_order_relaxed);
     const bool untaken = raised != taken_.load(std::memory_order_acquire);
     if (untaken || in_cycle_.load(std::memory_order_acquire) != 0u) {

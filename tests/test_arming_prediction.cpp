@@ -29,6 +29,7 @@
 #include "sim/sweep.hpp"
 
 #include "node_allocations.hpp"
+#include "row_sink_text.hpp"
 
 namespace {
 
@@ -62,19 +63,7 @@ std::string WriteTemp(const std::string& name, const std::string& text) {
   return p.string();
 }
 
-class StringSink : public sim::RowSink {
- public:
-  void Header(const std::vector<std::string>& c) override {
-    for (const auto& s : c) text += s + ",";
-    text += "\n";
-  }
-  void Row(const double* v, int n, const char* state) override {
-    for (int i = 0; i < n; ++i) sim::AppendNumber(&text, v[i]), text += ',';
-    text += state;
-    text += '\n';
-  }
-  std::string text;
-};
+using testsupport::StringSink;
 
 template <typename Node>
 int RunToEnd(Node* node, sim::PlantNode* plant, int max_cycles, std::vector<fw::CycleRecord<double, 2, 1>>* recs) {

@@ -18,6 +18,7 @@
 #include "sim/plant_node.hpp"
 #include "sim/scenario.hpp"
 #include "sim/sil.hpp"
+#include "row_sink_text.hpp"
 
 namespace fs = std::filesystem;
 using Node = fw::FirmwareNode<double, 2, 1>;
@@ -68,19 +69,7 @@ fw::CanFrame ReplyFrom(std::uint8_t id, double p, double v) {
   return fw::mit::EncodeReply(0, id, p, v, 0.0, fw::DriveProfile<double>::Ak80_6());
 }
 
-class StringSink : public sim::RowSink {
- public:
-  void Header(const std::vector<std::string>& c) override {
-    for (const auto& s : c) text += s + ",";
-    text += "\n";
-  }
-  void Row(const double* v, int n, const char* state) override {
-    for (int i = 0; i < n; ++i) sim::AppendNumber(&text, v[i]), text += ',';
-    text += state;
-    text += '\n';
-  }
-  std::string text;
-};
+using testsupport::StringSink;
 
 }  // namespace
 

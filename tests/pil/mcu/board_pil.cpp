@@ -9,11 +9,12 @@
 //      cross the serial line as SLCAN (Lawicel) lines; the host bridge
 //      (tests/pil/pil_bridge.cpp) feeds them to the emulated AK80-6 drives.
 //   2. The lockstep gate, after each completed cycle (outside BoardApp::Cycle, so the
-//      port stays non-blocking inside it): TIM2 is stopped (CR1.CEN = 0,
-//      QEMU's ptimer keeps its count), the port sends the Lawicel status
-//      request "F\r" and polls until the bridge's status reply "Fxx\r"
-//      arrives; the bridge sends it only after the drives' replies to every
-//      frame of this cycle. Then TIM2 runs on. So at the start of cycle k+1
+//      port stays non-blocking inside it): the tick (SysTick, difference 6) is
+//      stopped and its pending flag dropped, the port sends the Lawicel
+//      status request "F\r" and polls until the bridge's status reply
+//      "Fxx\r" arrives; the bridge sends it only after the drives' replies to
+//      every frame of this cycle. Then the tick restarts with a full period.
+//      So at the start of cycle k+1
 //      the port's ring holds exactly the replies to cycle k, as in the host's
 //      in-process SIL (sim/src/sil.cpp: the plant answers within the cycle),
 //      whatever the host's speed; and the time the host takes is not on the

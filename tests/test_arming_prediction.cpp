@@ -317,11 +317,15 @@ TEST_CASE("an accepted multi-cycle prediction: zero torque meanwhile, then the r
   node.Start();
   std::vector<fw::CycleRecord<double, 2, 1>> recs;
   // The allocation count can fail: one allocation while counting is counted.
+  // Through operator new, which node_allocations.hpp counts in every build
+  // (its malloc without the sanitizers, operator new itself under them: a
+  // std::malloc probe was invisible under ASan, which owns malloc, and made
+  // this check fail there).
   const long before_probe = agat_test::g_allocs.load();
   agat_test::g_counting.store(true);
-  void* volatile probe = std::malloc(16);
+  void* volatile probe = ::operator new(16);
   agat_test::g_counting.store(false);
-  std::free(probe);
+  ::operator delete(probe);
   CHECK(agat_test::g_allocs.load() - before_probe == 1);
   const long allocs_before = agat_test::g_allocs.load();
   RunToEnd(&node, plant.get(), 20000, &recs);

@@ -330,14 +330,19 @@ class FirmwareNode {
       return StartRunning(out);
     }
     if (phase_++ >= cfg_.arm_timeout_periods) {
-      int silent = -1;
-      for (int i = 0; i < N && silent < 0; ++i) {
-        if (!drives_.feedback(i).fresh) silent = i;
-      }
-      return BeginStop(FaultCode::kArmTimeout, silent, static_cast<Scalar>(phase_ - 1),
+      return BeginStop(FaultCode::kArmTimeout, FirstSilentDrive(), static_cast<Scalar>(phase_ - 1),
                        static_cast<Scalar>(cfg_.arm_timeout_periods), out);
     }
     return 0;
+  }
+
+  // The first drive without a fresh reply this cycle (-1: none): the joint
+  // of an arming timeout.
+  int FirstSilentDrive() const {
+    for (int i = 0; i < N; ++i) {
+      if (!drives_.feedback(i).fresh) return i;
+    }
+    return -1;
   }
 
   int StartRunning(Frames* out) {
@@ -364,11 +369,7 @@ class FirmwareNode {
     if (v.state == PredictionState::kAccepted) {
       predicting_ = false;
       if (!drives_.AllFresh()) {
-        int silent = -1;
-        for (int i = 0; i < N && silent < 0; ++i) {
-          if (!drives_.feedback(i).fresh) silent = i;
-        }
-        return BeginStop(FaultCode::kArmTimeout, silent, static_cast<Scalar>(predict_cycle_),
+        return BeginStop(FaultCode::kArmTimeout, FirstSilentDrive(), static_cast<Scalar>(predict_cycle_),
                          static_cast<Scalar>(predict_cycles_), out);
       }
       return StartRunning(out);

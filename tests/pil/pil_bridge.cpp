@@ -144,7 +144,8 @@ void WriteAll(int fd, const std::string& s) {
 // to its end, counting per marker pair. A line: "Trace 0: 0x<host> [<flags
 // 8 hex>/<pc 8 hex>/<...>/<...>] <symbol>".
 void CountExecLog(const std::string& path, std::uint32_t begin_pc, std::uint32_t end_pc, std::vector<long>* counts,
-                  std::vector<std::map<std::string, long>>* by_symbol, long* lines) {
+                  std::vector<std::map<std::string, long>>* by_symbol, long* lines, std::string histogram_path) {
+  std::map<std::uint32_t, long> by_pc;
   const int fd = ::open(path.c_str(), O_RDONLY);
   if (fd < 0) return;
   std::vector<char> buf(1 << 20);
@@ -152,6 +153,7 @@ void CountExecLog(const std::string& path, std::uint32_t begin_pc, std::uint32_t
   bool inside = false;
   long n = 0;
   std::map<std::string, long> symbols;
+  std::string caller = "?";
   auto line = [&](const char* b, std::size_t len) {
     ++*lines;
     const char* lb = static_cast<const char*>(std::memchr(b, '[', len));
@@ -174,11 +176,20 @@ void CountExecLog(const std::string& path, std::uint32_t begin_pc, std::uint32_t
       inside = false;
     } else if (inside) {
       ++n;
+      if (!histogram_path.empty()) ++by_pc[pc];
       // The function the PC is in: the log line's last field.
       const char* rb = static_cast<const char*>(std::memchr(sl, ']', len - static_cast<std::size_t>(sl - b)));
       std::string sym = "?";
       if (rb != nullptr && static_cast<std::size_t>(rb - b) + 2u < len) sym.assign(rb + 2, b + len);
-      ++symbols[sym];
+      // The C library's block routines are charged to their caller (the
+      // last other function before them: they call nothing), so that a
+      // memset the SLCAN port calls counts as the port's.
+      if (sym == "memset" || sym == "memcpy" || sym == "memmove") {
+        ++symbols[sym + " <- " + caller];
+      } else {
+        caller = sym;
+        ++symbols[sym];
+      }
     }
   };
   for (;;) {
@@ -200,6 +211,13 @@ void CountExecLog(const std::string& path, std::uint32_t begin_pc, std::uint32_t
     partial.append(buf.data() + start, static_cast<std::size_t>(r) - start);
   }
   ::close(fd);
+  if (!histogram_path.empty()) {
+    FILE* h = std::fopen(histogram_path.c_str(), "w");
+    if (h != nullptr) {
+      for (const auto& kv : by_pc) std::fprintf(h, "%08x %ld\n", kv.first, kv.second);
+      std::fclose(h);
+    }
+  }
 }
 
 }  // namespace
@@ -279,7 +297,7 @@ BridgeResult RunBridge(const sim::Scenario& scenario, const BridgeOptions& o) {
     }
     argv.insert(argv.end(), {"-singlestep", "-d", "exec,nochain", "-D", exec_fifo});
     exec_reader = std::thread(CountExecLog, exec_fifo, o.marker_begin_pc, o.marker_end_pc, &res.cycle_instructions,
-                              &res.cycle_symbols, &res.exec_log_lines);
+                              &res.cycle_symbols, &res.exec_log_lines, o.pc_histogram_path);
   }
   argv.push_back("-kernel");
   argv.push_back(o.elf);
@@ -353,7 +371,7 @@ BridgeResult RunBridge(const sim::Scenario& scenario, const BridgeOptions& o) {
             }
             continue;
           }
-          if (f.id == status_id + 1u) continue;
+          if (f.id > status_id && f.id < status_id + s.fw.board.status_frames) continue;  // the other status frames
           plant->OnFrame(f, 0.0, &replies);
         }
         cycle_frames.clear();

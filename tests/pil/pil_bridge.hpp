@@ -60,6 +60,10 @@ struct BridgeOptions {
   bool count_instructions = false;
   std::uint32_t marker_begin_pc = 0;
   std::uint32_t marker_end_pc = 0;
+  // With count_instructions: if not empty, "<pc hex> <count>" per PC of the
+  // counted instructions (all cycles) is written here at the end, for
+  // addr2line (which source line the instructions are spent on).
+  std::string pc_histogram_path;
 };
 
 struct BridgeResult {

@@ -137,6 +137,8 @@ bool IsPortSymbol(const std::string& sym) {
 }
 
 std::string Demangled(const std::string& sym) {
+  const std::size_t arrow = sym.find(" <- ");  // "memset <- <caller>" (pil_bridge.cpp)
+  if (arrow != std::string::npos) return sym.substr(0, arrow + 4) + Demangled(sym.substr(arrow + 4));
   int st = 0;
   char* d = abi::__cxa_demangle(sym.c_str(), nullptr, nullptr, &st);
   std::string r = (st == 0 && d != nullptr) ? d : sym;
@@ -157,6 +159,8 @@ bool ReportInstructions(const pil::BridgeResult& pr, long start_cycle, long budg
   struct Group {
     std::string state;
     std::vector<long> total, without_port;
+    std::vector<long> node_cycle;  // the node's cycle of each entry
+    std::vector<std::size_t> guest;  // its index in pr.cycle_symbols
     std::map<std::string, long> symbols;
   };
   std::vector<Group> groups;
@@ -166,7 +170,7 @@ bool ReportInstructions(const pil::BridgeResult& pr, long start_cycle, long budg
     const std::string state = node >= 0 ? pr.cycles[static_cast<std::size_t>(node)].state : "idle (before the start)";
     auto it = std::find_if(groups.begin(), groups.end(), [&](const Group& e) { return e.state == state; });
     if (it == groups.end()) {
-      groups.push_back(Group{state, {}, {}, {}});
+      groups.push_back(Group{state, {}, {}, {}, {}, {}});
       it = groups.end() - 1;
     }
     long port = 0;
@@ -175,6 +179,8 @@ bool ReportInstructions(const pil::BridgeResult& pr, long start_cycle, long budg
       it->symbols[kv.first] += kv.second;
     }
     it->total.push_back(pr.cycle_instructions[g]);
+    it->node_cycle.push_back(node);
+    it->guest.push_back(g);
     it->without_port.push_back(pr.cycle_instructions[g] - port);
   }
   bool ok = !groups.empty();
@@ -191,11 +197,32 @@ bool ReportInstructions(const pil::BridgeResult& pr, long start_cycle, long budg
                 e.state.c_str(), e.total.size(), stats(e.total).c_str(), "", stats(e.without_port).c_str());
     if (e.state == "running") {
       running_max = *std::max_element(e.without_port.begin(), e.without_port.end());
+      // The largest cycles by node cycle (what makes the worst case).
+      std::vector<std::size_t> order(e.without_port.size());
+      for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+        return e.without_port[a] > e.without_port[b];
+      });
+      std::printf("  running: the largest cycles without the port (node cycle: instructions):");
+      for (std::size_t i = 0; i < order.size() && i < 8; ++i) {
+        std::printf(" %ld: %ld", e.node_cycle[order[i]], e.without_port[order[i]]);
+      }
+      std::printf("\n");
+      // The worst one by function (the port's functions left out).
+      std::vector<std::pair<long, std::string>> worst;
+      for (const auto& kv : pr.cycle_symbols[e.guest[order[0]]]) {
+        if (!IsPortSymbol(kv.first)) worst.emplace_back(kv.second, kv.first);
+      }
+      std::sort(worst.rbegin(), worst.rend());
+      std::printf("  running: the largest cycle (node cycle %ld) by function, without the port:\n", e.node_cycle[order[0]]);
+      for (std::size_t i = 0; i < worst.size() && i < 14; ++i) {
+        std::printf("    %7ld  %s\n", worst[i].first, Demangled(worst[i].second).c_str());
+      }
       std::vector<std::pair<long, std::string>> top;
       for (const auto& kv : e.symbols) top.emplace_back(kv.second, kv.first);
       std::sort(top.rbegin(), top.rend());
       std::printf("  running: instructions per cycle by function (self, mean over %zu cycles):\n", e.total.size());
-      for (std::size_t i = 0; i < top.size() && i < 16; ++i) {
+      for (std::size_t i = 0; i < top.size() && i < 40; ++i) {
         std::printf("    %7.1f  %s%s\n", static_cast<double>(top[i].first) / static_cast<double>(e.total.size()),
                     Demangled(top[i].second).c_str(), IsPortSymbol(top[i].second) ? "  [port]" : "");
       }
@@ -245,6 +272,8 @@ int main(int argc, char** argv) {
   app.add_option("--work-dir", work_dir, "for the socket and logs (default: a temporary directory)");
   std::string nm = "arm-none-eabi-nm";
   long budget_running = 0;
+  app.add_option("--pc-histogram", bo.pc_histogram_path,
+                 "with --count-instructions: write \"<pc> <count>\" per PC counted (for addr2line)");
   app.add_flag("--count-instructions", bo.count_instructions,
                "also count the instructions of each cycle (QEMU -singlestep exec log; slow)");
   app.add_option("--nm", nm, "arm-none-eabi-nm, for the marker symbols")->capture_default_str();

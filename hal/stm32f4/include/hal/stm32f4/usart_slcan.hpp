@@ -285,7 +285,12 @@ class UsartSlcanPort final : public CanPort {
     return true;
   }
 
-  CanStatus Send(const fw::CanFrame& frame) override {
+  // Send, Receive and Poll are kept out of line (noinline): at -O2 the
+  // compiler otherwise inlines them into the board's cycle, and the PIL's
+  // instruction count (tests/pil/pil_closed_loop.cpp, which charges each
+  // instruction to its function) could not tell the port's work from the
+  // node's. The product's bxCAN port needs no such care: it is not counted.
+  __attribute__((noinline)) CanStatus Send(const fw::CanFrame& frame) override {
     std::array<char, slcan::kMaxLine> line{};
     const std::uint32_t n = slcan::EncodeFrame(frame, &line);
     if (n == 0u) {
@@ -300,7 +305,7 @@ class UsartSlcanPort final : public CanPort {
     return CanStatus::kOk;
   }
 
-  CanStatus Receive(fw::CanFrame* frame) override {
+  __attribute__((noinline)) CanStatus Receive(fw::CanFrame* frame) override {
     Poll();
     if (pending_errors_ > 0u) {
       --pending_errors_;
@@ -321,7 +326,7 @@ class UsartSlcanPort final : public CanPort {
 
   // Moves queued characters to DR while TXE is set, then reads received
   // characters while RXNE is set (at most kMaxRxBytesPerPoll).
-  void Poll() {
+  __attribute__((noinline)) void Poll() {
     FlushTx();
     for (std::uint32_t i = 0; i < kMaxRxBytesPerPoll; ++i) {
       if (!RxOne()) break;

@@ -3,6 +3,8 @@
 #include <catch2/catch.hpp>
 #include <random>
 
+#include "fw/drive_profiles.hpp"
+#include "fw/mit_drive_set.hpp"
 #include "fw/mit_protocol.hpp"
 
 using fw::CanFrame;
@@ -128,4 +130,61 @@ TEST_CASE("the unwrapper recovers a continuous position from wrapped replies", "
   }
   INFO("worst unwrapped error " << worst);
   CHECK(worst <= pr.position_rad.Resolution() + 1e-9);
+}
+
+// The drive set encodes a torque command's constant fields once (at Init)
+// and sets only t_ff each period (mit::SetTorqueCode). Its frames must be
+// the codec's EncodeCommand frames for the torque each one carries, for
+// every listed drive model, both mounting directions, in float and double,
+// over the whole torque range (random values, the ends, the zero). Seen red:
+// SetTorqueCode with t >> 4 for t >> 8 (3,155 of 4,000 frames differ) and
+// the template encoded with kd = 0.01 instead of 0 (4,000 of 4,000).
+template <typename Scalar>
+static void CheckTorqueFramesAreEncodeCommand() {
+  std::mt19937 rng(12);
+  for (int m = 0; m < fw::kDriveModelCount; ++m) {
+    for (int dir : {1, -1}) {
+      fw::MitDriveConfig<Scalar, 2> cfg;
+      fw::DriveProfile<Scalar> pr{};
+      REQUIRE(fw::ProfileOf(fw::kDriveModels[m].model, &pr));
+      for (auto& j : cfg.joints) {
+        j.profile = pr;
+        j.direction = static_cast<std::int8_t>(dir);
+      }
+      fw::MitDriveSet<Scalar, 2> set;
+      REQUIRE(set.Init(cfg) == fw::ErrorCode::kOk);
+      const Scalar tmax = pr.torque_Nm.max;
+      std::uniform_real_distribution<Scalar> u(-Scalar(1.2) * tmax, Scalar(1.2) * tmax);
+      using Vec = Eigen::Matrix<Scalar, 2, 1>;
+      const Vec lo = Vec::Constant(-tmax);
+      const Vec hi = Vec::Constant(tmax);
+      int differ = 0;
+      for (int k = 0; k < 2000; ++k) {
+        Vec tau;
+        if (k < 6) {
+          const Scalar ends[6] = {Scalar(0), -tmax, tmax, -Scalar(0), Scalar(1e-3), -Scalar(1e-3)};
+          tau << ends[k], ends[5 - k];
+        } else {
+          tau << u(rng), u(rng);
+        }
+        std::array<CanFrame, 2> out{};
+        Vec sent;
+        set.EncodeTorques(tau, lo, hi, &out, &sent);
+        for (int i = 0; i < 2; ++i) {
+          const Scalar drive_Nm = static_cast<Scalar>(dir) * sent(i);  // the drive's coordinates
+          const CanFrame ref =
+              fw::mit::EncodeCommand<Scalar>(set.MotorId(i), fw::mit::TorqueCommand<Scalar>(drive_Nm), pr);
+          const CanFrame& f = out[static_cast<std::size_t>(i)];
+          if (f.id != ref.id || f.len != ref.len || f.data != ref.data) ++differ;
+        }
+      }
+      INFO("drive model " << fw::kDriveModels[m].name << ", direction " << dir);
+      CHECK(differ == 0);
+    }
+  }
+}
+
+TEST_CASE("the drive set's torque frames are the codec's EncodeCommand frames", "[can][mit]") {
+  CheckTorqueFramesAreEncodeCommand<float>();
+  CheckTorqueFramesAreEncodeCommand<double>();
 }

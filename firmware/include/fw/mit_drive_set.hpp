@@ -95,15 +95,27 @@ class MultiTurnPosition {
   }
   // A decoded reply's position (in [min, max] of the drive's range).
   void Update(Scalar wrapped_rad) {
-    if (valid_) wraps_ += static_cast<std::int64_t>(std::round((last_ - wrapped_rad) / span_));
+    // Both positions lie in the drive's range, so the rounded quotient is
+    // -1, 0 or 1: rounded (half away from zero, as std::round) to an int32
+    // without a library call (fw/scalar_math.hpp; a float -> int64
+    // conversion is a soft-double library call on the M4F).
+    if (valid_) wraps_ += RoundHalfAwaySmall((last_ - wrapped_rad) / span_);
     last_ = wrapped_rad;
     valid_ = true;
   }
   std::int64_t wraps() const { return wraps_; }
   // The drive's continuous position (a Scalar: coarse once it is large).
-  Scalar DrivePosition() const { return last_ + static_cast<Scalar>(wraps_) * span_; }
-  // The joint's angle: *q_mod_rad + 2 pi * *turns, exactly.
+  // (No wrap: the same sum without the int64 -> Scalar conversion, a
+  // library call on the M4F.)
+  Scalar DrivePosition() const { return last_ + (wraps_ == 0 ? Scalar(0) : static_cast<Scalar>(wraps_)) * span_; }
+  // The joint's angle: *q_mod_rad + 2 pi * *turns, exactly. (No wrap:
+  // Multiply(x, 0) is {0, +0} exactly, so it is skipped.)
   void ModelAngle(Scalar* q_mod_rad, std::int64_t* turns) const {
+    if (wraps_ == 0) {
+      *q_mod_rad = (zero_offset_rad_ + dir_ * last_) + Scalar(0);
+      *turns = 0;
+      return;
+    }
     const TurnsAndAngle<Scalar> w = Multiply<Scalar>(wrap_turns_, wraps_);
     *q_mod_rad = (zero_offset_rad_ + dir_ * last_) + w.angle_rad;
     *turns = w.turns;
@@ -165,6 +177,10 @@ class MitDriveSet {
       }
     }
     counters_ = RxCounters{};
+    for (int i = 0; i < N; ++i) {  // every field but t_ff (EncodeTorques)
+      torque_frame_[static_cast<std::size_t>(i)] =
+          mit::EncodeCommand(MotorId(i), mit::TorqueCommand<Scalar>(Scalar(0)), config_.profile(i));
+    }
     return ErrorCode::kOk;
   }
 
@@ -265,8 +281,11 @@ class MitDriveSet {
       const Scalar hi = dir > Scalar(0) ? hi_Nm(i) : -lo_Nm(i);
       const Scalar drive_Nm = t.WithinAfterQuantisation(dir * torque_Nm(i), lo, hi);
       (*sent_Nm)(i) = dir * drive_Nm;
-      (*out)[static_cast<std::size_t>(i)] =
-          mit::EncodeCommand(MotorId(i), mit::TorqueCommand<Scalar>(drive_Nm), config_.profile(i));
+      // = mit::EncodeCommand(MotorId(i), mit::TorqueCommand(drive_Nm), profile), with the
+      // constant fields encoded at Init.
+      CanFrame& f = (*out)[static_cast<std::size_t>(i)];
+      f = torque_frame_[static_cast<std::size_t>(i)];
+      mit::SetTorqueCode(&f, t.Encode(drive_Nm));
     }
   }
   void EncodeSpecial(mit::Special what, std::array<CanFrame, N>* out) const {
@@ -285,6 +304,7 @@ class MitDriveSet {
   Config config_{};
   std::array<DriveFeedback<Scalar>, N> feedback_{};
   std::array<MultiTurnPosition<Scalar>, N> unwrap_{};
+  std::array<CanFrame, N> torque_frame_{};  // a zero-torque command per drive (Init)
   RxCounters counters_{};
 };
 

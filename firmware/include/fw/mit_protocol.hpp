@@ -104,6 +104,16 @@ inline CanFrame EncodeCommand(std::uint8_t motor_id, const Command<Scalar>& c, c
   return f;
 }
 
+// Replaces the t_ff field (12 bits: the low nibble of d6 and d7) of an
+// encoded command frame with the code `t`. A torque command's other fields
+// are constant (kp = kd = 0, p_des = v_des = 0), so the firmware encodes
+// them once and sets only this field each period; the result is the frame
+// EncodeCommand gives (tests/test_mit_protocol.cpp compares the two).
+inline void SetTorqueCode(CanFrame* f, std::uint32_t t) {
+  f->data[6] = static_cast<std::uint8_t>((f->data[6] & 0xF0U) | ((t >> 8) & 0x0FU));
+  f->data[7] = static_cast<std::uint8_t>(t & 0xFFU);
+}
+
 // For the simulated drive: a command frame back to values. A special frame
 // is also 8 bytes: check DecodeSpecial first.
 template <typename Scalar>

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <random>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -537,4 +538,55 @@ TEST_CASE("the allocation count inside the node is live: an allocation there is 
   });
   CHECK(g_allocs.load() - before == 1);
   g_allocs.fetch_sub(1);  // the other tests expect none
+}
+
+// The arming check's coupling (ControlStep::CouplingRatioAt) takes the
+// pendubot's |M21(q2)| / max |M21| without running the law; it must be the
+// ratio a Step at the same state reports, and 0 exactly where the Step
+// refuses, bit for bit, in float and double, over q2 in [-4 pi, 4 pi] (with
+// a minimum coupling large enough that a band of q2 is refused),
+// a constant reference, and random q1, dq. Seen red: M21 from q1 instead of
+// q2 (40,001 of 40,001 mismatches in float) and the refusal dropped (17,868,
+// the refused band at a minimum coupling of 0.3). Not seen: > for >= in the
+// refusal (the two differ only on the threshold's one float).
+template <typename Scalar>
+static void CheckCouplingRatioAtIsStepRatio() {
+  const auto params = fw::ChainFromPendubot(fw::PendubotParams<Scalar>::UniformRods(
+      Scalar(0.25), Scalar(0.2), Scalar(0.5), Scalar(0.5)));
+  fw::AgatGains<Scalar> g;
+  g.Kp = Scalar(3);
+  g.c1 = Scalar(2);
+  g.c2 = Scalar(1.5);
+  g.Fd1 = Scalar(-1.5);
+  g.Fd2 = Scalar(-2);
+  fw::ControlLimits<Scalar> lim;
+  lim.torque_Nm = Scalar(12);
+  for (Scalar min_coupling : {Scalar(1e-6), Scalar(0.3)}) {
+    fw::ControlStep<Scalar, 2, 1> step;
+    fw::Reference<Scalar> ref = fw::Reference<Scalar>::Constant(Scalar(0.4));
+    REQUIRE(step.Init(params, {1}, {g}, {ref}, lim, min_coupling) == fw::ErrorCode::kOk);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<Scalar> u(Scalar(-3), Scalar(3));
+    int mismatches = 0;
+    int refused = 0;
+    const int n = 40001;
+    for (int i = 0; i < n; ++i) {
+      const Scalar q2 = static_cast<Scalar>(-4.0 * M_PI + 8.0 * M_PI * i / (n - 1));
+      Eigen::Matrix<Scalar, 2, 1> q(u(rng), q2);
+      Eigen::Matrix<Scalar, 2, 1> dq(u(rng), u(rng));
+      const Scalar cheap = step.CouplingRatioAt(Scalar(0), q, dq, Scalar(0.001));
+      const auto& o = step.Step(Scalar(0), q, dq, Scalar(0.001));
+      const Scalar full = o.state == fw::ControlState::kRunning ? o.coupling_ratio : Scalar(0);
+      if (!(cheap == full)) ++mismatches;
+      if (full == Scalar(0)) ++refused;
+    }
+    INFO("min coupling " << min_coupling << ", refused " << refused << " of " << n);
+    CHECK(mismatches == 0);
+    if (min_coupling > Scalar(0.1)) CHECK(refused > 1000);  // the band is there
+  }
+}
+
+TEST_CASE("the arming check's coupling is the law's, bit for bit, without running the law", "[supervisor]") {
+  CheckCouplingRatioAtIsStepRatio<float>();
+  CheckCouplingRatioAtIsStepRatio<double>();
 }

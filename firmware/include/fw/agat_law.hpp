@@ -138,9 +138,12 @@ class PendubotAgatLaw {
   Scalar min_abs_coupling_kgm2() const { return min_abs_coupling_kgm2_; }
 
   // One evaluation. On an error, out->u1_Nm is 0 and the diagnostics that
-  // could be computed are filled.
+  // could be computed are filled. `terms`, if given, receives the model's
+  // terms at (q, dq) when they were evaluated (every return after the input
+  // checks), for the model check to reuse.
   ErrorCode Compute(const Vec2& q_rad, const Vec2& dq_rad_s, const ReferenceSample<Scalar>& ref,
-                    PendubotLawOutput<Scalar>* out) const {
+                    PendubotLawOutput<Scalar>* out,
+                    typename PendubotModel<Scalar>::Terms* terms = nullptr) const {
     out->u1_Nm = Scalar(0);
     if (!initialised_) return ErrorCode::kNotInitialised;
     if (!IsFinite(q_rad(0)) || !IsFinite(q_rad(1)) || !IsFinite(dq_rad_s(0)) ||
@@ -148,7 +151,8 @@ class PendubotAgatLaw {
         !IsFinite(ref.ddq_rad_s2)) {
       return ErrorCode::kNonFiniteInput;
     }
-    typename PendubotModel<Scalar>::Terms t;
+    typename PendubotModel<Scalar>::Terms local;
+    typename PendubotModel<Scalar>::Terms& t = terms != nullptr ? *terms : local;
     model_.Evaluate(q_rad, dq_rad_s, &t);
     const Scalar m11 = t.M(0, 0);
     const Scalar m21 = t.M(1, 0);
@@ -268,8 +272,10 @@ class ChainAgatLaw {
   const NullSpaceTask<Scalar>& null_space_task() const { return task_; }
 
   // ref[j]: the reference of the j-th passive joint (in partition order).
+  // `terms`: as for PendubotAgatLaw::Compute.
   ErrorCode Compute(const VecN& q_rad, const VecN& dq_rad_s,
-                    const std::array<ReferenceSample<Scalar>, L>& ref, Output* out) const {
+                    const std::array<ReferenceSample<Scalar>, L>& ref, Output* out,
+                    typename ChainModel<Scalar, N>::Terms* terms = nullptr) const {
     out->tau_act_Nm.setZero();
     if (!initialised_) return ErrorCode::kNotInitialised;
     if (!q_rad.allFinite() || !dq_rad_s.allFinite()) return ErrorCode::kNonFiniteInput;
@@ -278,7 +284,8 @@ class ChainAgatLaw {
         return ErrorCode::kNonFiniteInput;
       }
     }
-    typename ChainModel<Scalar, N>::Terms t;
+    typename ChainModel<Scalar, N>::Terms local;
+    typename ChainModel<Scalar, N>::Terms& t = terms != nullptr ? *terms : local;
     model_.Evaluate(q_rad, dq_rad_s, &t);
     Eigen::Matrix<Scalar, N - L, N - L> m11;
     Eigen::Matrix<Scalar, N - L, L> m12;

@@ -22,7 +22,8 @@ struct ArmVerdict {
   Scalar threshold{};
 };
 
-// `control` is evaluated once at the start pose (its output is overwritten).
+// `control` gives the coupling at the start pose (ControlStep::CouplingRatioAt;
+// for chains a Step, whose output it overwrites).
 template <typename Scalar, int N, int L, typename Drives>
 ArmVerdict<Scalar> CheckArmingPose(const Drives& drives, ControlStep<Scalar, N, L>& control,
                                    const SupervisorConfig<Scalar>& cfg, Scalar period_s) {
@@ -38,8 +39,7 @@ ArmVerdict<Scalar> CheckArmingPose(const Drives& drives, ControlStep<Scalar, N, 
     if (!(std::fabs(q(j)) <= cfg.travel_limit_rad)) return {FaultCode::kArmTravel, j, q(j), cfg.travel_limit_rad};
   }
   // The coupling where the run starts (a state the law refuses counts as none).
-  const auto& o = control.Step(Scalar(0), q, dq, period_s);
-  const Scalar ratio = o.state == ControlState::kRunning ? o.coupling_ratio : Scalar(0);
+  const Scalar ratio = control.CouplingRatioAt(Scalar(0), q, dq, period_s);
   if (!(ratio >= cfg.arm_min_coupling_ratio)) {
     return {FaultCode::kArmCoupling, L == 1 ? part.Pas(0) : -1, ratio, cfg.arm_min_coupling_ratio};
   }

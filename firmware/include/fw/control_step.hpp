@@ -136,6 +136,32 @@ class ControlStep {
   const std::array<Reference<Scalar>, L>& references() const { return references_; }
   const ChainParams<Scalar, N>& params() const { return params_; }  // the model the law uses
   const Output& output() const { return out_; }
+  // The model's terms (M, h, G, f) at the last Step's state, or null when
+  // that step did not evaluate the model (refused before it: not
+  // initialised, bad period, non-finite input). The model check
+  // (fw/model_monitor.hpp) reuses them instead of evaluating the same model
+  // again: the law's model is the node's model.
+  const DynamicsTerms<Scalar, N>* model_terms() const { return terms_valid_ ? &terms_ : nullptr; }
+
+  // The coupling ratio Step(t_s, q, dq, period_s) reports, and 0 where it
+  // refuses the state (the arming check's, fw/arming_check.hpp). The
+  // pendubot: from M21(q2) alone, |M21| / max |M21|, 0 below the law's
+  // minimum coupling: at a finite state with validated references that is
+  // the only refusal Theorem 1's law can make, and the law's M21 is this same
+  // expression (tests/test_supervisor.cpp compares the two bit for bit). It
+  // saves the arming cycle a whole law evaluation (about 700 instructions on
+  // the M4F, docs/board.md). Chains: one Step at t_s.
+  Scalar CouplingRatioAt(Scalar t_s, const VecN& q_rad, const VecN& dq_rad_s, Scalar period_s) {
+    if constexpr (N == 2 && L == 1) {
+      if (pendubot_ && initialised_ && q_rad.allFinite() && dq_rad_s.allFinite() && IsFinite(period_s) &&
+          period_s > Scalar(0)) {
+        const Scalar m21 = pendubot_law_.model().Coupling(q_rad(1));
+        return std::fabs(m21) >= pendubot_law_.min_abs_coupling_kgm2() ? std::fabs(m21) / coupling_scale_ : Scalar(0);
+      }
+    }
+    const Output& o = Step(t_s, q_rad, dq_rad_s, period_s);
+    return o.state == ControlState::kRunning ? o.coupling_ratio : Scalar(0);
+  }
 
   // One period at time t_s (the references evaluated there: Evaluate).
   // CALLED IN THE REAL-TIME CONTEXT: no allocation, no I/O.
@@ -152,6 +178,7 @@ class ControlStep {
   // CALLED IN THE REAL-TIME CONTEXT: no allocation, no I/O.
   const Output& Step(const std::array<ReferenceSample<Scalar>, L>& samples, const VecN& q_rad,
                      const VecN& dq_rad_s, Scalar period_s) {
+    terms_valid_ = false;
     out_.torque_limited = false;
     out_.reference = samples;
     out_.state = ControlState::kRunning;
@@ -163,7 +190,7 @@ class ControlStep {
     if constexpr (N == 2 && L == 1) {
       if (pendubot_) {
         PendubotLawOutput<Scalar> o;
-        code = pendubot_law_.Compute(q_rad, dq_rad_s, out_.reference[0], &o);
+        code = pendubot_law_.Compute(q_rad, dq_rad_s, out_.reference[0], &o, &terms_);
         out_.demand_Nm(0) = o.u1_Nm;
         out_.e_rad(0) = o.e_rad;
         out_.lyapunov_J = o.lyapunov_J;
@@ -172,12 +199,13 @@ class ControlStep {
     }
     if (!pendubot_) {
       typename ChainAgatLaw<Scalar, N, L>::Output o;
-      code = chain_law_.Compute(q_rad, dq_rad_s, out_.reference, &o);
+      code = chain_law_.Compute(q_rad, dq_rad_s, out_.reference, &o, &terms_);
       out_.demand_Nm = o.tau_act_Nm;
       out_.e_rad = o.e_rad;
       out_.lyapunov_J = o.lyapunov_J;
       out_.coupling_ratio = o.coupling_sigma_min_kgm2 / coupling_scale_;
     }
+    terms_valid_ = code != ErrorCode::kNotInitialised && code != ErrorCode::kNonFiniteInput;
     if (code != ErrorCode::kOk) return Refuse(code);
     for (int i = 0; i < kM; ++i) {
       const Scalar d = out_.demand_Nm(i);
@@ -204,6 +232,16 @@ class ControlStep {
   ControlLimits<Scalar> limits_{};
   ChainParams<Scalar, N> params_{};
   Output out_{};
+  static DynamicsTerms<Scalar, N> ZeroTerms() {
+    DynamicsTerms<Scalar, N> t;
+    t.M.setZero();
+    t.h.setZero();
+    t.G.setZero();
+    t.f.setZero();
+    return t;
+  }
+  DynamicsTerms<Scalar, N> terms_ = ZeroTerms();  // the last step's model terms (model_terms())
+  bool terms_valid_{false};
   Scalar coupling_scale_{Scalar(1)};
   bool pendubot_{false};
   bool initialised_{false};

@@ -336,6 +336,13 @@ class FirmwareNode {
     return 0;
   }
 
+  // k as a Scalar: through int32 while it fits (one VCVT on the M4F, where
+  // an int64 -> float conversion is a library call), the same value as the
+  // int64 conversion (both round the same integer once).
+  static Scalar StepToScalar(std::int64_t k) {
+    return k >= INT32_MIN && k <= INT32_MAX ? static_cast<Scalar>(static_cast<std::int32_t>(k)) : static_cast<Scalar>(k);
+  }
+
   // The first drive without a fresh reply this cycle (-1: none): the joint
   // of an arming timeout.
   int FirstSilentDrive() const {
@@ -427,20 +434,25 @@ class FirmwareNode {
           return BeginStop(FaultCode::kOverspeed, j, rec_.dq_rad_s(j), envelope_rad_s_(j), out);
         }
       }
+    }
+    // The law, with the references sampled at the integer step. (Computed
+    // before the model check, which reuses its model terms; it changes
+    // nothing until its output is used below, so the checks' order is as
+    // before: the model check's fault comes before the law's refusal.)
+    std::array<ReferenceSample<Scalar>, L> refs;
+    for (std::size_t j = 0; j < static_cast<std::size_t>(L); ++j) refs[j] = clocks_[j].Sample(k_);
+    const auto& o = control_.Step(refs, q_law_rad, rec_.dq_rad_s, period_s_);
+    if (supervise_) {
       // Did the last window's torques move the arm as the model says?
-      const auto mv = model_.Observe(q_law_rad, rec_.dq_rad_s);
+      const auto mv = model_.Observe(q_law_rad, rec_.dq_rad_s, control_.model_terms());
       if (mv.joint >= 0) rec_.model_residual_rad_s = mv.residual_rad_s;
       if (mv.mismatch) {
         return BeginStop(FaultCode::kModelMismatch, mv.joint, mv.residual_rad_s, cfg_.model_check_dv_rad_s, out);
       }
     }
-    // The law, with the references sampled at the integer step.
-    std::array<ReferenceSample<Scalar>, L> refs;
-    for (std::size_t j = 0; j < static_cast<std::size_t>(L); ++j) refs[j] = clocks_[j].Sample(k_);
-    const auto& o = control_.Step(refs, q_law_rad, rec_.dq_rad_s, period_s_);
     rec_.control = o;
     rec_.k = k_;
-    rec_.t_s = static_cast<Scalar>(k_) / timing_.rate_hz;  // for the log only
+    rec_.t_s = StepToScalar(k_) / timing_.rate_hz;  // for the log only
     if (o.state == ControlState::kStopped) {  // the law refused this state: the fault keeps its code
       switch (o.code) {
         case ErrorCode::kCouplingSingular:
@@ -486,7 +498,7 @@ class FirmwareNode {
   void MarkStopStep() {
     if (!ran_) return;  // a stop from arming: no step of the run
     rec_.k = k_;
-    rec_.t_s = static_cast<Scalar>(k_) / timing_.rate_hz;  // for the log only
+    rec_.t_s = StepToScalar(k_) / timing_.rate_hz;  // for the log only
     for (std::size_t j = 0; j < static_cast<std::size_t>(L); ++j) rec_.control.reference[j] = clocks_[j].Sample(k_);
     rec_.control.demand_Nm.setZero();
     rec_.control.torque_limited = false;

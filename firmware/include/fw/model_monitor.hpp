@@ -30,11 +30,17 @@
 // configured per node; docs/safety.md gives the measured residuals.
 //
 // Platform-free, no allocation; per cycle one model evaluation, one N x N
-// LDLT factorisation and two solves.
+// factorisation and two solves. For N = 2 the factorisation is M's closed-form
+// inverse (the cofactors over det M, Eigen's 2 x 2 inverse), inlined, where
+// the LDLT's factorisation and solves took about 190 instructions a cycle on
+// the M4F (docs/board.md, "Instructions per cycle"); M is symmetric positive definite (det M > 0) at every q; a non-finite
+// state gives a non-finite residual, which counts as a mismatch either way.
+// Larger N keep the LDLT.
 #pragma once
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <Eigen/LU>  // the 2 x 2 inverse
 #include <cmath>
 #include <cstdint>
 
@@ -75,13 +81,18 @@ class ModelMonitor {
     peak_residual_rad_s_ = Scalar(0);
   }
 
-  // The measured state of this cycle, before the law. Returns the verdict of
-  // the window this sample closes (mismatch only when a window closed).
-  Verdict Observe(const VecN& q_rad, const VecN& dq_rad_s) {
+  // The measured state of this cycle. Returns the verdict of the window this
+  // sample closes (mismatch only when a window closed). `evaluated`: the
+  // model's terms at exactly this state, if the caller has them (the law
+  // evaluated the same model there: ControlStep::model_terms()); null: the
+  // monitor evaluates its own copy of the model.
+  Verdict Observe(const VecN& q_rad, const VecN& dq_rad_s,
+                  const DynamicsTerms<Scalar, N>* evaluated = nullptr) {
     // The model at this state: M factored once, and the torque-free part.
-    typename ChainModel<Scalar, N>::Terms t;
-    model_.Evaluate(q_rad, dq_rad_s, &t);
-    ldlt_.compute(t.M);
+    typename ChainModel<Scalar, N>::Terms own;
+    if (evaluated == nullptr) model_.Evaluate(q_rad, dq_rad_s, &own);
+    const typename ChainModel<Scalar, N>::Terms& t = evaluated != nullptr ? *evaluated : own;
+    Factor(t.M);
     bias_Nm_ = -t.h - t.G - t.f;
     Verdict v;
     if (!have_prediction_) {  // the first sample of a run: opens the window
@@ -92,7 +103,7 @@ class ModelMonitor {
     }
     // The last period, by the trapezoidal rule: the acceleration at its start
     // and at its end, both under the torque held over it.
-    const VecN ddq_end = ldlt_.solve(tau_held_Nm_ + bias_Nm_);
+    const VecN ddq_end = Solve(tau_held_Nm_ + bias_Nm_);
     dv_pred_ += (ddq_start_ + ddq_end) * (Scalar(0.5) * period_s_);
     have_prediction_ = false;
     if (++count_ < window_) return v;
@@ -118,7 +129,7 @@ class ModelMonitor {
   // state of this cycle's Observe(): it is held over the next period.
   void Predict(const VecN& tau_Nm) {
     tau_held_Nm_ = tau_Nm;
-    ddq_start_ = ldlt_.solve(tau_Nm + bias_Nm_);
+    ddq_start_ = Solve(tau_Nm + bias_Nm_);
     have_prediction_ = true;
   }
 
@@ -127,13 +138,29 @@ class ModelMonitor {
   std::uint32_t window_periods() const { return window_; }
 
  private:
+  void Factor(const Eigen::Matrix<Scalar, N, N>& M) {
+    if constexpr (N == 2) {
+      inverse_ = M.inverse();
+    } else {
+      ldlt_.compute(M);
+    }
+  }
+  VecN Solve(const VecN& b) const {
+    if constexpr (N == 2) {
+      return inverse_ * b;
+    } else {
+      return ldlt_.solve(b);
+    }
+  }
+
   ChainModel<Scalar, N> model_{};
   VecN dv_pred_ = VecN::Zero();
   VecN dq_start_ = VecN::Zero();
   VecN ddq_start_ = VecN::Zero();
   VecN tau_held_Nm_ = VecN::Zero();
   VecN bias_Nm_ = VecN::Zero();
-  Eigen::LDLT<Eigen::Matrix<Scalar, N, N>> ldlt_{};
+  Eigen::LDLT<Eigen::Matrix<Scalar, N, N>> ldlt_{};  // N > 2
+  Eigen::Matrix<Scalar, N, N> inverse_ = Eigen::Matrix<Scalar, N, N>::Identity();  // N = 2
   VecN last_residual_ = VecN::Zero();
   Scalar bound_rad_s_{};
   Scalar period_s_{Scalar(0.001)};

@@ -41,6 +41,7 @@ template class OperatorLink<double, 6>;
 #include <cmath>
 #include <cstdint>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <random>
 #include <regex>
@@ -559,5 +560,73 @@ TEST_CASE("The DBC matches the codec (parsed independently)", "[board]") {
                                       static_cast<std::uint8_t>(b.command_id >> 8), f.data[1], f.data[2], f.data[3],
                                       f.data[4], f.data[5], f.data[6], f.data[7]}));
     }
+  }
+}
+
+// The status's rounding (fw::RoundHalfAwaySmall, no library call) is
+// std::lround on Quantize's whole range |x| <= 32767, in float and double:
+// every tie k + 1/2 and its two float neighbours, every integer and its
+// neighbours, and random values. Seen red: ties to even (nearbyint) for
+// away from zero (33,067 values differ in float, 32,768 in double), and
+// > 0.5 for >= 0.5 (66,190 and 65,534: every tie but 0.5's).
+template <typename Scalar>
+static void CheckRoundHalfAwaySmallIsLround() {
+  long differ = 0;
+  long checked = 0;
+  auto check = [&](Scalar x) {
+    if (!(std::fabs(x) <= Scalar(32767))) return;
+    ++checked;
+    if (fw::RoundHalfAwaySmall(x) != std::lround(x)) ++differ;
+  };
+  const Scalar inf = std::numeric_limits<Scalar>::infinity();
+  for (int k = -32767; k <= 32767; ++k) {
+    for (Scalar base : {static_cast<Scalar>(k), static_cast<Scalar>(k) + Scalar(0.5)}) {
+      check(base);
+      check(std::nextafter(base, inf));
+      check(std::nextafter(base, -inf));
+    }
+  }
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<Scalar> u(Scalar(-32767), Scalar(32767));
+  std::uniform_real_distribution<Scalar> small(Scalar(-2), Scalar(2));
+  for (int i = 0; i < 200000; ++i) {
+    check(u(rng));
+    check(small(rng));
+  }
+  INFO(checked << " values checked");
+  CHECK(checked > 500000);
+  CHECK(differ == 0);
+}
+
+TEST_CASE("The status's rounding is lround's over the whole int16 range", "[board]") {
+  CheckRoundHalfAwaySmallIsLround<float>();
+  CheckRoundHalfAwaySmallIsLround<double>();
+}
+
+// The status's time, t_ms = floor(k 10^6 / rate_mHz) (capped below kNoTime),
+// at loop rates that divide 1 kHz (Snapshot multiplies by 10^6 / rate_mHz)
+// and at rates that do not (it divides), against the same formula computed
+// here in 128 bits. Seen red: the multiply taken whenever 10^6 / rate_mHz
+// is not 0 (333 Hz: 668 of 2,000 steps differ) and 10^3 for 10^6 in the
+// multiplier (1 Hz: 1,003 of 2,000).
+TEST_CASE("The status's time in ms at rates that divide 1 kHz and rates that do not", "[board]") {
+  std::mt19937_64 rng(5);
+  for (double rate_hz : {1000.0, 500.0, 250.0, 100.0, 10.0, 1.0, 2000.0, 333.0, 1500.0, 4000.0, 8000.0}) {
+    OperatorLink<float, 2> link;
+    fw::BoardCanConfig b = DefaultBoard();
+    b.status_rate_hz = 1;
+    REQUIRE(link.Init(b, static_cast<float>(rate_hz)) == fw::ErrorCode::kOk);
+    const auto rate_mhz = static_cast<unsigned __int128>(std::llround(rate_hz * 1000.0));
+    fw::board::NodeObservation<float, 2> o;
+    int differ = 0;
+    for (int i = 0; i < 2000; ++i) {
+      const std::int64_t k = i < 1000 ? i : static_cast<std::int64_t>(rng() >> 24);  // up to 2^40 periods
+      o.k = k;
+      const unsigned __int128 ms = static_cast<unsigned __int128>(k) * 1000000U / rate_mhz;
+      const std::uint32_t want = ms >= kNoTime ? kNoTime - 1U : static_cast<std::uint32_t>(ms);
+      if (link.Snapshot(o).t_ms != want) ++differ;
+    }
+    INFO("rate " << rate_hz << " Hz");
+    CHECK(differ == 0);
   }
 }

@@ -105,7 +105,7 @@ class BoardApp {
     node_.Report(report);
     const int n = node_.Cycle(&out_);
     for (int i = 0; i < n; ++i) Note(port_->Send(out_[static_cast<std::size_t>(i)]), false);
-    fw::board::Observe(node_, counters_.overruns, &observed_);
+    if (link_.Due()) fw::board::Observe(node_, counters_.overruns, &observed_);  // only read then
     const int ns = link_.Cycle(observed_, &status_);
     for (int i = 0; i < ns; ++i) Note(port_->Send(status_[static_cast<std::size_t>(i)]), true);
   }

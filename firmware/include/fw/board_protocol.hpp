@@ -77,6 +77,7 @@
 #include "fw/can_frame.hpp"
 #include "fw/error_code.hpp"
 #include "fw/node_config.hpp"
+#include "fw/scalar_math.hpp"
 #include "fw/supervisor.hpp"
 
 namespace fw {
@@ -311,7 +312,7 @@ std::int16_t Quantize(Scalar value, Scalar per_unit, bool* clamped) {
     *clamped = true;
     return -32767;
   }
-  return static_cast<std::int16_t>(std::lround(x));
+  return static_cast<std::int16_t>(RoundHalfAwaySmall(x));
 }
 
 // Frames [0, count) of a snapshot; count = 2 + joints (at most kMaxStatusFrames).
@@ -478,11 +479,13 @@ class OperatorLink {
     const long period = std::lround(control_rate_hz / static_cast<Scalar>(board.status_rate_hz));
     period_cycles_ = static_cast<std::uint32_t>(period < 1 ? 1 : period);
     rate_mhz_ = static_cast<std::uint64_t>(std::llround(control_rate_hz * Scalar(1000)));
+    ms_per_period_ = rate_mhz_ != 0U && 1000000ULL % rate_mhz_ == 0U ? static_cast<std::uint32_t>(1000000ULL / rate_mhz_) : 0U;
     const int fit = static_cast<int>(board.status_frames) - kStatusHeaderFrames;
     joints_sent_ = N < fit ? N : fit;
     countdown_ = 0;
     seq_ = 0;
     counters_ = CommandCounters{};
+    rejected_total_ = 0;
     window_ = CounterWindow{};
     last_reject_ = CommandReject::kNone;
     return ErrorCode::kOk;
@@ -510,10 +513,15 @@ class OperatorLink {
       ++counters_.accepted;
     } else {
       ++counters_.rejected[static_cast<std::size_t>(r.reject)];
+      ++rejected_total_;  // = counters_.rejected_total(), kept for the status (no loop per period)
       last_reject_ = r.reject;
     }
     return r;
   }
+
+  // True when this period's Cycle() sends the status (the caller then
+  // fills the observation; otherwise Cycle() does not read it).
+  bool Due() const { return countdown_ == 0; }
 
   // One control period, after the node's Cycle(): the status frames when
   // due (every period_cycles()-th call, the first call included), else 0.
@@ -534,14 +542,18 @@ class OperatorLink {
     w.state = static_cast<std::uint8_t>(o.state);
     w.fault_code = static_cast<std::uint16_t>(o.fault);
     if (o.k >= 0) {
-      const std::uint64_t ms = static_cast<std::uint64_t>(o.k) * 1000000ULL / rate_mhz_;
+      // k periods in ms, truncated: k 10^6 / rate_mHz, or k (10^6 / rate_mHz)
+      // when the rate divides 1 kHz (the same integer; a 64-bit division is
+      // a library call on the M4F).
+      const std::uint64_t ms = ms_per_period_ != 0U ? static_cast<std::uint64_t>(o.k) * ms_per_period_
+                                                    : static_cast<std::uint64_t>(o.k) * 1000000ULL / rate_mhz_;
       w.t_ms = ms >= kNoTime ? kNoTime - 1U : static_cast<std::uint32_t>(ms);
     }
     bool ignored = false;
     w.e = Quantize(o.e_rad, Scalar(1) / static_cast<Scalar>(kEFactorRad), &ignored);
     w.overruns = o.overruns > 0xFFFFU ? std::uint16_t{0xFFFF} : static_cast<std::uint16_t>(o.overruns);
     w.cmd_accepted = static_cast<std::uint8_t>(counters_.accepted & 0xFFU);
-    w.cmd_rejected = static_cast<std::uint8_t>(counters_.rejected_total() & 0xFFU);
+    w.cmd_rejected = static_cast<std::uint8_t>(rejected_total_ & 0xFFU);
     w.cmd_last_counter = window_.last();
     w.cmd_last_reject = static_cast<std::uint8_t>(last_reject_);
     w.joints = joints_sent_;
@@ -571,10 +583,12 @@ class OperatorLink {
   std::uint32_t period_cycles_ = 10;
   std::uint32_t countdown_ = 0;
   std::uint64_t rate_mhz_ = 1000000;
+  std::uint32_t ms_per_period_ = 1;  // 10^6 / rate_mhz_ when that is whole, else 0
   int joints_sent_ = 0;
   std::uint8_t seq_ = 0;
   CounterWindow window_{};
   CommandCounters counters_{};
+  std::uint32_t rejected_total_ = 0;
   CommandReject last_reject_ = CommandReject::kNone;
 };
 

@@ -55,13 +55,20 @@ class FeedbackMonitor {
   template <typename Drives>
   void Reset(const Drives& drives) {
     for (int i = 0; i < N; ++i) {
+      // Every member of Watch, field by field (= Watch{} and then the
+      // reply's; a whole-struct clear is a memset call on the M4F, in the
+      // first running cycle). A member added to Watch is added here.
       Watch& w = watch_[static_cast<std::size_t>(i)];
-      w = Watch{};
       w.last = drives.feedback(i).reply;
       w.q_rad = drives.feedback(i).q_rad;
       w.q_mod_rad = drives.feedback(i).q_mod_rad;
       w.turns = drives.feedback(i).turns;
       w.dq_rad_s = drives.feedback(i).dq_rad_s;
+      w.command_Nm = Scalar(0);
+      w.missed = 0;
+      w.jumps = 0;
+      w.age = 0;
+      w.stale.run = 0;
     }
   }
 
@@ -145,6 +152,11 @@ class FeedbackMonitor {
     std::uint32_t age = 0;      // periods since the sample in use was accepted
     Persistence stale{};
   };
+  // Reset() sets each member: this catches a member added without it.
+  static_assert(sizeof(Watch) == sizeof(mit::Reply<Scalar>) + 4 * sizeof(Scalar) + sizeof(std::int64_t) +
+                                     3 * sizeof(std::uint32_t) + sizeof(Persistence) +
+                                     (sizeof(Scalar) == 4 ? 4 : 0),
+                "FeedbackMonitor::Reset() sets every member of Watch");
   struct Limits {
     Scalar v_max_rad_s{};
     Scalar p_max_rad{};

@@ -1,7 +1,8 @@
-// Small scalar helpers shared by the core: wrap, finiteness, constants.
+// Small scalar helpers shared by the core: wrap, finiteness, rounding, constants.
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 
 namespace fw {
 
@@ -30,6 +31,22 @@ inline Scalar WrapAngle(Scalar angle_rad) {
     wrapped += two_pi;
   }
   return wrapped;
+}
+
+// std::lround for |x| <= 32767 (and any |x| < 2^31 that int32 holds),
+// without the library call (lroundf and roundf are 20-odd instructions a
+// call on the M4F): the truncation (one VCVT) and the remainder x - trunc(x),
+// which is exact (Sterbenz: for |x| >= 1 the two are within a factor 2;
+// below, trunc is 0), compared with one half; ties go away from zero as
+// lround's do. x must be finite. Used by the status's quantisation
+// (fw/board_protocol.hpp) and the drive position's unwrapping
+// (fw/mit_drive_set.hpp); tests/test_board_protocol.cpp compares it with
+// std::lround.
+template <typename Scalar>
+inline std::int32_t RoundHalfAwaySmall(Scalar x) {
+  const auto t = static_cast<std::int32_t>(x);
+  const Scalar r = x - static_cast<Scalar>(t);
+  return r >= Scalar(0.5) ? t + 1 : (r <= Scalar(-0.5) ? t - 1 : t);
 }
 
 }  // namespace fw

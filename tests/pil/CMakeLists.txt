@@ -163,16 +163,19 @@ add_test(NAME pil_closed_loop_red_fault_code
 set_tests_properties(pil_closed_loop_red_hex_digit pil_closed_loop_red_plant_mass pil_closed_loop_red_fault_code
                      PROPERTIES LABELS "pil;cross" TIMEOUT ${agat_pil_cl_ctest_timeout} WILL_FAIL TRUE)
 
-# Instructions per cycle on the M4F (issue #12; a benchmark run as a test: it
-# fails if the markers or the exec log are missing or if the run differs
-# from the SIL, never on the number): pil_closed_loop --count-instructions,
-# 0.3 s with the
-# elbow's replies dropped from 0.15 s, so that arming, running, safe stop and
-# fault cycles are all counted; the pendubot and a 3-link chain
-# (agat-fw-stm32-pil-3link, sim/scenarios/three-link-realistic.yaml). The
-# issue's budget (3,000 instructions per running pendubot cycle without the
-# CAN driver) is NOT met: measured 5,015 median, 5,589 worst (docs/board.md,
-# "Instructions per cycle"); --budget-running 3000 shows it red.
+# Instructions per cycle on the M4F (issue #12): pil_closed_loop
+# --count-instructions, 0.3 s with the elbow's replies dropped from 0.15 s,
+# so that arming, running, safe stop and fault cycles are all counted; the
+# pendubot and a 3-link chain (agat-fw-stm32-pil-3link,
+# sim/scenarios/three-link-realistic.yaml), each with the product's whole
+# status in every period. Instruction counts are deterministic (QEMU's exec
+# log, not a clock), so the pendubot's test enforces the issue's budget:
+# at most 3,000 instructions in every running cycle without the PIL's CAN
+# port (measured: 2,690 median, 2,934 worst, the first running cycle, which
+# also completes the arming check; docs/board.md, "Instructions per cycle").
+# Seen red: --budget-running 2900 fails on that cycle. Both tests also fail
+# if the markers or the exec log are missing or if the run differs from the
+# SIL. The 3-link chain has no budget: reported only.
 agat_pil_image_path(AGAT_PIL_FW3_ELF agat-fw-stm32-pil-3link.elf
                     "closed-loop PIL image, 3 links: agat-fw-stm32-pil-3link.elf (tests/pil/mcu) from the cross build")
 find_program(AGAT_ARM_NM_FOR_COUNT arm-none-eabi-nm)
@@ -180,7 +183,7 @@ set(agat_pil_count_args --count-instructions --duration-s 0.3 --timeout-s ${AGAT
     --qemu ${agat_pil_qemu} --nm $<IF:$<BOOL:${AGAT_ARM_NM_FOR_COUNT}>,${AGAT_ARM_NM_FOR_COUNT},arm-none-eabi-nm>
     --fault drop=1.0 --fault from_s=0.15 --expect-fault 200)
 add_test(NAME pil_cycle_instructions_pendubot
-         COMMAND pil_closed_loop ${agat_pil_count_args} --fault motor=2 --elf ${AGAT_PIL_FW_ELF}
+         COMMAND pil_closed_loop ${agat_pil_count_args} --fault motor=2 --budget-running 3000 --elf ${AGAT_PIL_FW_ELF}
                  --scenario ${PROJECT_SOURCE_DIR}/sim/scenarios/seed-fig3-stabilise-realistic.yaml
                  --node ${CMAKE_CURRENT_SOURCE_DIR}/pil-fig3-stabilise-node.yaml)
 add_test(NAME pil_cycle_instructions_three_link

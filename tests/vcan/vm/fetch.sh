@@ -231,8 +231,14 @@ bb="$root/bin/busybox"
 [ -x "$bb" ] || bb="$root/usr/bin/busybox"
 [ -x "$bb" ] || die "busybox-static has no bin/busybox"
 cp "$bb" "$work/new/busybox/busybox"
+# The applet list is read once into a variable. Piped straight into
+# `grep -q` it raced: busybox --list writes one name per write(), grep -q
+# exits at the first match, the next write gets SIGPIPE and, with pipefail,
+# the pipeline fails although the applet is there (seen in CI: "lacks the
+# 'mount' applet"; 1 run in 200 here on an idle machine).
+applets="$("$work/new/busybox/busybox" --list)" || die "busybox-static $busybox_ver: --list failed"
 for a in sh insmod ip mount stty base64 tar poweroff; do
-  "$work/new/busybox/busybox" --list | grep -qx "$a" || die "busybox-static $busybox_ver lacks the '$a' applet"
+  grep -qx "$a" <<<"$applets" || die "busybox-static $busybox_ver lacks the '$a' applet"
 done
 
 for f in "$root"/usr/bin/*; do

@@ -374,7 +374,7 @@ TEST_CASE("no false accept on the seed scenarios with the exact model (horizon =
           if (p.refused) ++*refusals;
           if (p.refused && r.outcome == SimOutcome::kEscaped && horizon_s >= 20.0) {
             // Predicted escape time against the simulator's: measured within
-            // 0.002 s on every escaping seed but seed-fig4-bare in float (0.465
+            // 0.002 s on every escaping seed but seed-fig4-bare in float (0.459
             // against 0.552 s: near M21 = 0 the float law departs); bound with
             // margin: 0.15 s.
             INFO(name);
@@ -440,4 +440,74 @@ TEST_CASE("no false accept on grid subsets with the exact model", "[prediction][
   long c2 = 0;
   long r2 = 0;
   CHECK(count(0.3, &c2, &r2) > 0);  // the instrument: a short horizon accepts later escapes
+}
+
+TEST_CASE("the float prediction keeps a creeping joint moving: pendubot 1 on constant references", "[prediction][sweep]") {
+  // Pendubot 1 (seed-fig3-bare's model and gains) started at rest on a
+  // constant reference q2ref, the claim map's half-resolution grid of
+  // sim/prediction_sweeps.sh (181 values over [-pi, pi]), 20 s, envelope
+  // 20 rad/s. Near M21 = 0 (|q2| = 2.30 rad) the passive joint creeps at
+  // 1e-4 rad/s: 1e-7 rad per period, below half a float ulp of q2 there
+  // (1.2e-7 rad). Summed plainly, the float prediction held q2 still and
+  // accepted 18 references that the simulator sees escape in 0.7-19 s; with
+  // the compensated sum (ArmingPrediction::CompensatedAdd) it refuses them,
+  // at the simulator's time. Seen red: with the plain sum (q += step) the
+  // first check counted 18 false accepts, and the escape times of the
+  // refused ones differed from the simulator's by up to 1.574 s.
+  sim::Scenario s = sim::LoadScenario(ScenarioPath("seed-fig3-bare"));
+  s.fw.supervisor.dq_envelope_rad_s = 20.0;
+  s.duration_s = 20.0;
+  sim::SweepPrediction p;
+  p.horizon_s = 20.0;
+  p.envelope_rad_s = 20.0;
+  const auto cells = sim::Sweep(s, sim::ParseGridAxis("ref_value=-3.14159265:3.14159265:181"),
+                                sim::ParseGridAxis("q1=0:0:1"), 2, nullptr, &p);
+  REQUIRE(cells.size() == 181);
+  int false_accepts = 0;
+  int escapes = 0;
+  double worst_dt_s = 0.0;
+  for (const sim::Cell& c : cells) {
+    const bool bounded =
+        !c.result.summary.t_envelope_s() && c.result.stop_reason == "duration" && c.result.faults.empty();
+    if (bounded) continue;
+    ++escapes;
+    if (!c.prediction.refused) {
+      ++false_accepts;
+      continue;
+    }
+    if (c.result.summary.t_envelope_s()) {
+      worst_dt_s = std::max(worst_dt_s, std::fabs(c.prediction.t_s - *c.result.summary.t_envelope_s()));
+    }
+  }
+  INFO("escapes " << escapes << ", worst |predicted - simulated| " << worst_dt_s << " s");
+  CHECK(escapes > 18);
+  CHECK(false_accepts == 0);
+  CHECK(worst_dt_s < 0.05);  // measured 0.035 s (q2ref = +-1.92 rad); margin 40 %
+}
+
+TEST_CASE("the prediction in double with the simulator's 4 substeps is the simulator's computation", "[prediction][sweep]") {
+  // Direct loop, exact model, ideal sensing, no delay: the simulator (RK4,
+  // simulation.substeps = 4 per period, torque held) and the prediction with
+  // Init(model, 4) in double are the same discrete system, written twice
+  // (sim/src/runner.cpp and fw/arming_prediction.hpp). On a chaotic cell of
+  // pendubot 2's sine map (A = 0.8 rad, f = 2 Hz, from rest on it, escape at
+  // 9.627 s) they must agree to the period, while the node's one step per
+  // period (double) predicts 13.486 s and float with 4 substeps 9.193 s
+  // (sim/prediction_convergence.sh, docs/results.md): the second arm is
+  // the check seen red, in this test itself.
+  sim::Scenario s = sim::LoadScenario(ScenarioPath("seed-fig5-bare"));
+  s.fw.supervisor.dq_envelope_rad_s = 20.0;
+  s.duration_s = 20.0;
+  sim::SetQuantity(&s, "ref_amplitude", 0.8);
+  sim::SetQuantity(&s, "ref_frequency", 2.0);
+  const SimRun r = Simulate(s);
+  REQUIRE(r.outcome == SimOutcome::kEscaped);
+  const sim::PredictionResult same = sim::Predict(s, 20.0, 20.0, sim::PredictScalar::kDouble, 4);
+  const sim::PredictionResult node = sim::Predict(s, 20.0, 20.0, sim::PredictScalar::kDouble, 1);
+  INFO("simulator " << r.t_s << " s, double x4 " << same.t_s << " s, double x1 " << node.t_s << " s");
+  REQUIRE(same.refused);
+  CHECK(std::fabs(same.t_s - r.t_s) <= 0.0015);  // measured 0.000 s; the period is 0.001 s
+  CHECK(std::fabs(node.t_s - r.t_s) > 1.0);       // measured 3.859 s: one step per period is another system
+  CHECK_THROWS_WITH(sim::Predict(s, 20.0, 20.0, sim::PredictScalar::kDouble, 17),
+                    Catch::Contains("substeps must be in [1, 16]"));
 }

@@ -198,6 +198,7 @@ struct SweepExtras {
   double predict_horizon_s = 0.0;  // > 0: the prediction before arming per cell
   std::string predict_scalar = "float";
   double predict_envelope_fraction = 1.0;  // the prediction refuses at this fraction of the envelope
+  int predict_substeps = 1;                // RK4 steps per control period in the prediction
   std::vector<std::string> model_mass_scale;  // "J=F": the firmware model's link J (one-based) F times as heavy
 };
 
@@ -232,6 +233,7 @@ int SweepCommand(const std::string& scenario_path, const std::vector<std::string
       throw std::invalid_argument("--predict needs a finite limits.dq_envelope_rad_s in " + scenario_path);
     }
     predict.scalar = extras.predict_scalar == "double" ? sim::PredictScalar::kDouble : sim::PredictScalar::kFloat;
+    predict.substeps = extras.predict_substeps;
   }
   const auto t0 = std::chrono::steady_clock::now();
   const auto cells = sim::Sweep(
@@ -346,6 +348,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.01, 1.0));
   sweep->add_option("--predict-scalar", extras.predict_scalar, "float (the MCU's, default) or double")
       ->check(CLI::IsMember({"float", "double"}));
+  sweep->add_option("--predict-substeps", extras.predict_substeps,
+                    "RK4 steps per control period in the prediction (default 1, as the node runs it; more: "
+                    "the experiment of docs/results.md)")
+      ->check(CLI::Range(1, 16));
   sweep->add_option("--model-mass-scale", extras.model_mass_scale,
                     "JOINT=FACTOR: the firmware model's link JOINT (one-based) FACTOR times as heavy (mass and "
                     "inertia); the plant unchanged");

@@ -13,7 +13,7 @@ namespace sim {
 namespace {
 
 template <typename S, int N, int L>
-PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelope_rad_s) {
+PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelope_rad_s, int substeps) {
   using VecN = Eigen::Matrix<S, N, 1>;
   const fw::NodeConfig<S> c = s.fw.template Cast<S>();
   fw::ControlStep<S, N, L> control;
@@ -40,7 +40,7 @@ PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelo
   const S period_s = S(1) / c.rate_hz;
   const long steps = std::lround(horizon_s * s.fw.rate_hz);
   fw::ArmingPrediction<S, N, L> p;
-  p.Init(control.params());
+  p.Init(control.params(), substeps);
   const auto& v = p.Run(&control, clocks, q, dq, lo, hi, env, period_s, steps);
   PredictionResult r;
   r.refused = v.state == fw::PredictionState::kRefused;
@@ -53,12 +53,12 @@ PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelo
 }
 
 template <typename S>
-PredictionResult PredictScalarTyped(const Scenario& s, double horizon_s, double envelope_rad_s) {
+PredictionResult PredictScalarTyped(const Scenario& s, double horizon_s, double envelope_rad_s, int substeps) {
   switch (s.links_count() * 10 + s.passive_count()) {
-    case 21: return PredictTyped<S, 2, 1>(s, horizon_s, envelope_rad_s);
-    case 31: return PredictTyped<S, 3, 1>(s, horizon_s, envelope_rad_s);
-    case 41: return PredictTyped<S, 4, 1>(s, horizon_s, envelope_rad_s);
-    case 42: return PredictTyped<S, 4, 2>(s, horizon_s, envelope_rad_s);
+    case 21: return PredictTyped<S, 2, 1>(s, horizon_s, envelope_rad_s, substeps);
+    case 31: return PredictTyped<S, 3, 1>(s, horizon_s, envelope_rad_s, substeps);
+    case 41: return PredictTyped<S, 4, 1>(s, horizon_s, envelope_rad_s, substeps);
+    case 42: return PredictTyped<S, 4, 2>(s, horizon_s, envelope_rad_s, substeps);
     default: break;
   }
   throw std::runtime_error("the prediction: " + std::to_string(s.links_count()) + " links with " +
@@ -67,9 +67,11 @@ PredictionResult PredictScalarTyped(const Scenario& s, double horizon_s, double 
 
 }  // namespace
 
-PredictionResult Predict(const Scenario& s, double horizon_s, double envelope_rad_s, PredictScalar scalar) {
-  return scalar == PredictScalar::kFloat ? PredictScalarTyped<float>(s, horizon_s, envelope_rad_s)
-                                         : PredictScalarTyped<double>(s, horizon_s, envelope_rad_s);
+PredictionResult Predict(const Scenario& s, double horizon_s, double envelope_rad_s, PredictScalar scalar,
+                         int substeps) {
+  if (substeps < 1 || substeps > 16) throw std::invalid_argument("the prediction: substeps must be in [1, 16]");
+  return scalar == PredictScalar::kFloat ? PredictScalarTyped<float>(s, horizon_s, envelope_rad_s, substeps)
+                                         : PredictScalarTyped<double>(s, horizon_s, envelope_rad_s, substeps);
 }
 
 void ScaleModelMass(Scenario* s, int joint, double factor) {

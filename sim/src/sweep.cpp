@@ -131,7 +131,7 @@ std::vector<Cell> Sweep(const Scenario& base, const GridAxis& x, const GridAxis&
         c.result = Run(s, nullptr);
         c.cls = Classify(s, c.result);
         if (predict != nullptr) {
-          c.prediction = Predict(s, predict->horizon_s, predict->envelope_rad_s, predict->scalar);
+          c.prediction = Predict(s, predict->horizon_s, predict->envelope_rad_s, predict->scalar, predict->substeps);
           c.predicted = true;
         }
       } catch (const std::exception& e) {

@@ -10,7 +10,8 @@
 // the references sampled at the integer step by the node's ReferenceClocks),
 // the torque clamped to the node's command bounds and held over the period
 // (zero-order hold), then one classical RK4 step of the model's forward
-// dynamics (fw::ChainModel, the parameters the law uses). Before the closed
+// dynamics (fw::ChainModel, the parameters the law uses; or `substeps` RK4
+// steps of a period each, Init). Before the closed
 // loop, `free_steps` periods of zero torque: the arming cycles that the
 // prediction itself takes (the drives are commanded zero torque meanwhile),
 // so that the predicted run starts where the arm will be at the first torque.
@@ -79,8 +80,13 @@ class ArmingPrediction {
     return (horizon_steps - 1 + (c - 2)) / (c - 1);  // ceil((H - 1) / (C - 1))
   }
 
-  void Init(const ChainParams<Scalar, N>& model) {
+  // substeps: RK4 steps per control period (the torque held over all of
+  // them), 1 to kMaxSubsteps; a value outside is taken as 1. Each costs four
+  // forward-dynamics evaluations more per predicted period.
+  static constexpr int kMaxSubsteps = 16;
+  void Init(const ChainParams<Scalar, N>& model, int substeps = 1) {
     model_.Set(model);
+    substeps_ = substeps >= 1 && substeps <= kMaxSubsteps ? substeps : 1;
     verdict_ = Verdict{};
   }
 
@@ -90,6 +96,8 @@ class ArmingPrediction {
              std::int64_t k_first = 0) {
     q_rad_ = q_rad;
     dq_rad_s_ = dq_rad_s;
+    q_lost_rad_.setZero();
+    dq_lost_rad_s_.setZero();
     free_left_ = free_steps > 0 ? free_steps : 0;
     horizon_steps_ = horizon_steps > 0 ? horizon_steps : 0;
     i_ = 0;
@@ -112,7 +120,7 @@ class ArmingPrediction {
     }
     for (std::uint32_t n = 0; n < max_steps; ++n) {
       if (free_left_ > 0) {  // an arming cycle: zero torque
-        Rk4(VecN::Zero(), period_s);
+        Integrate(VecN::Zero(), period_s);
         --free_left_;
         ++verdict_.steps_done;
       } else {
@@ -128,7 +136,7 @@ class ArmingPrediction {
           const Scalar u = o.torque_Nm(a);
           tau(j) = u > torque_hi_Nm(j) ? torque_hi_Nm(j) : (u < torque_lo_Nm(j) ? torque_lo_Nm(j) : u);
         }
-        Rk4(tau, period_s);
+        Integrate(tau, period_s);
         ++i_;
         ++verdict_.steps_done;
       }
@@ -188,6 +196,16 @@ class ArmingPrediction {
     return verdict_;
   }
 
+  // One control period with the torque held: substeps_ RK4 steps.
+  void Integrate(const VecN& tau_Nm, Scalar period_s) {
+    if (substeps_ == 1) {
+      Rk4(tau_Nm, period_s);
+      return;
+    }
+    const Scalar h = period_s / static_cast<Scalar>(substeps_);
+    for (int n = 0; n < substeps_; ++n) Rk4(tau_Nm, h);
+  }
+
   // One RK4 step of the model with the torque held.
   void Rk4(const VecN& tau_Nm, Scalar dt_s) {
     const Scalar h = dt_s / Scalar(2);
@@ -201,13 +219,36 @@ class ArmingPrediction {
     const VecN v4 = v + dt_s * a3;
     const VecN a4 = model_.Acceleration(q + dt_s * v3, v4, tau_Nm);
     const Scalar w = dt_s / Scalar(6);
-    q_rad_ = q + w * (v + Scalar(2) * v2 + Scalar(2) * v3 + v4);
-    dq_rad_s_ = v + w * (a1 + Scalar(2) * a2 + Scalar(2) * a3 + a4);
+    const VecN dq_step = w * (v + Scalar(2) * v2 + Scalar(2) * v3 + v4);
+    const VecN ddq_step = w * (a1 + Scalar(2) * a2 + Scalar(2) * a3 + a4);
+    CompensatedAdd(dq_step, &q_rad_, &q_lost_rad_);
+    CompensatedAdd(ddq_step, &dq_rad_s_, &dq_lost_rad_s_);
+  }
+
+  // x += step, with the low-order bits that the sum loses kept in *lost and
+  // added back at the next step (Kahan's compensated summation). In float a
+  // step below half an ulp of x is lost whole: at |q| ~ 2.3 rad an ulp is
+  // 2.4e-7 rad, and a joint creeping at 1e-4 rad/s moves 1e-7 rad per 1 ms
+  // period, so without it the predicted joint stops (pendubot 1 started on a
+  // constant reference near M21 = 0: the float prediction held q2 still and
+  // accepted what the simulator, in double, sees escape in 0.7 s;
+  // docs/results.md). Needs IEEE evaluation order (no -ffast-math; the
+  // build uses none, tests/test_arming_prediction.cpp checks the effect).
+  static void CompensatedAdd(const VecN& step, VecN* x, VecN* lost) {
+    for (int i = 0; i < N; ++i) {
+      const Scalar y = step(i) - (*lost)(i);
+      const Scalar t = (*x)(i) + y;
+      (*lost)(i) = (t - (*x)(i)) - y;
+      (*x)(i) = t;
+    }
   }
 
   ChainModel<Scalar, N> model_{};
+  int substeps_ = 1;
   VecN q_rad_ = VecN::Zero();
   VecN dq_rad_s_ = VecN::Zero();
+  VecN q_lost_rad_ = VecN::Zero();     // CompensatedAdd's carried low-order part of q_rad_
+  VecN dq_lost_rad_s_ = VecN::Zero();  // and of dq_rad_s_
   std::int64_t free_left_ = 0;
   std::int64_t horizon_steps_ = 0;
   std::int64_t i_ = 0;

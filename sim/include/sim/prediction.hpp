@@ -31,8 +31,9 @@ struct PredictionResult {
 // +-supervisor.torque_limit_Nm (the control step's clamp). No free-motion
 // steps: the run's first torque is at the initial state, as in `agat-sim run`.
 // Throws std::runtime_error when the control step refuses the scenario.
+// substeps: RK4 steps per control period (fw::ArmingPrediction::Init).
 PredictionResult Predict(const Scenario& s, double horizon_s, double envelope_rad_s,
-                         PredictScalar scalar = PredictScalar::kFloat);
+                         PredictScalar scalar = PredictScalar::kFloat, int substeps = 1);
 
 // The firmware's model of link `joint` (zero-based) made `factor` times as
 // heavy: its mass and its inertia about the hinge (a uniform rod's I = m l^2 / 3

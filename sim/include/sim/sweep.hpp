@@ -62,6 +62,7 @@ struct SweepPrediction {
   double horizon_s = 0.0;
   double envelope_rad_s = 0.0;
   PredictScalar scalar = PredictScalar::kFloat;
+  int substeps = 1;  // RK4 steps per control period in the prediction
 };
 
 // Runs every cell (x-major: cell index = ix * ny + iy). progress(done, total)

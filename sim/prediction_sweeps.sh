@@ -19,14 +19,18 @@
 # inertia, --model-mass-scale 2=1.1; the plant unchanged: the law runs on the wrong model
 # in the simulator too, and the prediction predicts with it).
 # Writes docs/results/prediction/table.md (also printed) and keeps the per-cell CSVs in
-# docs/results/prediction/<model>/ only with KEEP_CSV=1. PREDICT_EXTRA: more agat-sim sweep
-# options for the prediction (empty by default; the ensemble / running-check experiment of
-# docs/results.md needs docs/results/prediction/ensemble-coupling-experiment.patch applied).
+# docs/results/prediction/<model>/ only with KEEP_CSV=1. For experiments
+# (sim/prediction_convergence.sh uses them): OUT, another directory for table.md and the CSVs;
+# MODELS, "exact m2" by default; SIM_SUBSTEPS, the simulator's RK4 substeps per period in
+# every cell instead of the scenarios' 4; PREDICT_EXTRA, more agat-sim sweep options for the
+# prediction (e.g. --predict-scalar double --predict-substeps 4; the ensemble / running-check
+# experiment of docs/results.md needs docs/results/prediction/ensemble-coupling-experiment.patch
+# applied to commit d4e9082).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sim=build/release/sim/agat-sim
 [ -x "$sim" ] || { echo "prediction_sweeps: build first: cmake --preset release && cmake --build --preset release" >&2; exit 1; }
-out=docs/results/prediction
+out=${OUT:-docs/results/prediction}
 mkdir -p "$out"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
@@ -34,12 +38,18 @@ threads=${THREADS:-2}
 if [ "${RESOLUTION:-half}" = full ]; then n21=21 n361=361 n801=801 n81=81; else n21=11 n361=181 n801=401 n81=41; fi
 
 sweep() {  # tag scenario gridx gridy model(exact|m2)
-  local extra=()
+  local extra=() scen=$2
   [ "$5" = m2 ] && extra=(--model-mass-scale 2=1.1)
-  nice -n 10 "$sim" sweep "$2" --grid "$3" --grid "$4" --duration 20 --no-plot --threads "$threads" \
+  if [ -n "${SIM_SUBSTEPS:-}" ]; then
+    scen=$tmp/substeps-$1.yaml
+    sed "s/substeps: [0-9]*/substeps: $SIM_SUBSTEPS/" "$2" > "$scen"
+    grep -q "substeps: $SIM_SUBSTEPS" "$scen" || { echo "prediction_sweeps: $2 sets no simulation.substeps" >&2; exit 1; }
+  fi
+  nice -n 10 "$sim" sweep "$scen" --grid "$3" --grid "$4" --duration 20 --no-plot --threads "$threads" \
     --predict 20 ${PREDICT_EXTRA:-} "${extra[@]}" --out "$tmp/$5/$1" >/dev/null
 }
-for model in exact m2; do
+models=${MODELS:-exact m2}
+for model in $models; do
   echo "== prediction sweeps, model $model" >&2
   mkdir -p "$tmp/$model"
   for c in three-link:3 four-link-p4:4 four-link-p3:3 three-link-p2:2; do
@@ -61,7 +71,7 @@ for model in exact m2; do
   done
 done
 
-if [ "${KEEP_CSV:-0}" = 1 ]; then cp -r "$tmp/exact" "$tmp/m2" "$out/"; fi
+if [ "${KEEP_CSV:-0}" = 1 ]; then for m in $models; do cp -r "$tmp/$m" "$out/"; done; fi
 python3 - "$tmp" <<'PY' | tee "$out/table.md"
 import csv, glob, os, sys
 tmp = sys.argv[1]
@@ -85,6 +95,8 @@ for label, prefix in families:
                 fa += (not refused) and (not ok)
                 if refused and r["t_envelope_s"] != "" and r["predict_cause"] == "predicted_escape":
                     dt.append(float(r["predict_t_s"]) - float(r["t_envelope_s"]))
+        if n == 0:
+            continue  # a model not run (MODELS)
         dt.sort(key=abs)
         med = "%.3f / %.3f" % (sorted(dt)[len(dt) // 2], abs(dt[-1])) if dt else "-"
         print("| %s | %s | %d | %d | %d | %d | %d | %s |" % (label, mlabel, n, b, ref, fr, fa, med))
@@ -94,6 +106,8 @@ print("| map | model | cells | false refusals | false accepts |")
 print("|---|---|---|---|---|")
 for model in ("exact", "m2"):
     for d in sorted(glob.glob(os.path.join(tmp, model, "*"))):
+        if not os.path.isfile(os.path.join(d, "sweep.csv")):
+            continue
         rows = list(csv.DictReader(open(os.path.join(d, "sweep.csv"))))
         fr = sum(r["predict"] == "refuse" and bounded(r) for r in rows)
         fa = sum(r["predict"] != "refuse" and not bounded(r) for r in rows)

@@ -2,7 +2,7 @@
 # Regenerates the figures and tables of docs/results.md: every seed scenario
 # (bare and realistic) with plots, and the basin maps. Needs the release
 # build (cmake --preset release && cmake --build --preset release).
-#   sim/regenerate_results.sh            # everything (about 5 minutes on 2 cores)
+#   sim/regenerate_results.sh            # everything (about 50 minutes on 2 cores, most of it the prediction's sweeps)
 # Writes docs/results/<scenario>/{overview.png,cylinder.png,summary.json},
 # docs/results/basin-*.{png,csv}, two animations (docs/results/<scenario>/animation.gif),
 # the null-space sweeps and four animations (docs/results/null-space/)
@@ -66,6 +66,10 @@ sim/null_space_sweeps.sh >&2
 # the null-space and seed-claim grids (every other point), exact model and m2 + 10 %
 # (about 10 minutes on 2 cores); docs/results/prediction/table.md, table printed.
 sim/prediction_sweeps.sh >&2
+# What decides its last false accepts: the same grids (exact model) with the simulator at 16
+# substeps and the prediction at 2 and 4 substeps in float and at 4 in double (about 30
+# minutes on 2 cores); docs/results/prediction/convergence.md.
+sim/prediction_convergence.sh >&2
 
 # The null-space task in motion (issue #10 item 4): two cells of the four-link-p3 start x rate
 # sweep (docs/results/null-space/four-link-p3-rate-{off,on}.csv), each before (task off) and

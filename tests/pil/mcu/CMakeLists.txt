@@ -22,6 +22,11 @@ agat_pil_image(agat-pil-smoke pil_smoke.cpp)
 
 # The prediction before arming in float, for its instruction count (pil_prediction_instruction_count).
 agat_pil_image(agat-pil-predict pil_predict.cpp)
+# The same in double with four RK4 substeps per period (the simulator's
+# integration), for its cost: tests/pil/count_instructions.sh on it by hand
+# (docs/results.md), no ctest.
+agat_pil_image(agat-pil-predict-double pil_predict.cpp)
+target_compile_definitions(agat-pil-predict-double PRIVATE AGAT_PIL_PREDICT_DOUBLE)
 
 # A call to malloc must trap: run by the host PIL tests, expects "trap: malloc".
 agat_pil_image(agat-malloc-trap malloc_trap_check.cpp)

@@ -12,6 +12,14 @@
 // Prints, through semihosting, one line per case and then "done":
 //   predict <index> <steps> <accept|refuse> <t_s> <max |dq1|>
 // Exit status 0 when both were accepted, 1 otherwise, 2 on a trap.
+//
+// Built twice (tests/pil/mcu/CMakeLists.txt): agat-pil-predict as the node
+// runs it (float, one RK4 step per period), and agat-pil-predict-double
+// with AGAT_PIL_PREDICT_DOUBLE: double (soft-float on the M4F, whose FPU is
+// single precision) with four RK4 substeps per period, the simulator's own
+// integration, and horizons of 10 and 100 periods: the cost of predicting as
+// the simulator computes (docs/results.md, "Predicting the internal dynamics
+// before arming"; no ctest runs it: tests/pil/count_instructions.sh on it).
 #include <cstddef>
 #include <cstdint>
 
@@ -30,23 +38,35 @@ __attribute__((noinline, used)) void AgatPilMarkEnd() { asm volatile("" ::: "mem
 
 namespace {
 
+#ifdef AGAT_PIL_PREDICT_DOUBLE
+using Scalar = double;
+constexpr int kSubsteps = 4;
+constexpr std::int64_t kHorizons[] = {10, 100};
+#define AGAT_PIL_PREDICT_NAME "# agat-pil-predict-double: fw::ArmingPrediction<double, 2, 1>, 4 substeps, on Cortex-M4F\n"
+#else
+using Scalar = float;
+constexpr int kSubsteps = 1;
+constexpr std::int64_t kHorizons[] = {100, 1000};
+#define AGAT_PIL_PREDICT_NAME "# agat-pil-predict: fw::ArmingPrediction<float, 2, 1> on Cortex-M4F\n"
+#endif
+
 using Line = mcu::TextLine<96>;
-using Predictor = fw::ArmingPrediction<float, 2, 1>;
+using Predictor = fw::ArmingPrediction<Scalar, 2, 1>;
 using Vec2 = Predictor::VecN;
 
 // Static: no large objects on the stack.
-fw::ControlStep<float, 2, 1> g_control;
-std::array<fw::ReferenceClock<float>, 1> g_clocks;
+fw::ControlStep<Scalar, 2, 1> g_control;
+std::array<fw::ReferenceClock<Scalar>, 1> g_clocks;
 Predictor g_predict;
 
-__attribute__((noinline)) const fw::PredictionVerdict<float>& RunCase(std::int64_t steps) {
-  const Vec2 q(0.0f, -1.5707964f);
-  const Vec2 dq(-1.0f, 2.0f);
-  const Vec2 hi(12.0f, 12.0f);
-  const Vec2 lo(-12.0f, -12.0f);
-  const Vec2 envelope(20.25f, 20.25f);
+__attribute__((noinline)) const fw::PredictionVerdict<Scalar>& RunCase(std::int64_t steps) {
+  const Vec2 q(Scalar(0), Scalar(-1.5707964f));
+  const Vec2 dq(Scalar(-1), Scalar(2));
+  const Vec2 hi(Scalar(12), Scalar(12));
+  const Vec2 lo(Scalar(-12), Scalar(-12));
+  const Vec2 envelope(Scalar(20.25f), Scalar(20.25f));
   AgatPilMarkBegin();
-  const auto& v = g_predict.Run(&g_control, g_clocks, q, dq, lo, hi, envelope, 0.001f, steps);
+  const auto& v = g_predict.Run(&g_control, g_clocks, q, dq, lo, hi, envelope, Scalar(0.001f), steps);
   AgatPilMarkEnd();
   return v;
 }
@@ -54,23 +74,24 @@ __attribute__((noinline)) const fw::PredictionVerdict<float>& RunCase(std::int64
 }  // namespace
 
 int main() {
-  mcu::SemihostWrite0("# agat-pil-predict: fw::ArmingPrediction<float, 2, 1> on Cortex-M4F\n");
-  fw::ChainParams<float, 2> params;
-  params.links[0] = fw::LinkParams<float>::UniformRod(mcu::pil::kM1_kg, mcu::pil::kL1_m);
-  params.links[1] = fw::LinkParams<float>::UniformRod(mcu::pil::kM2_kg, mcu::pil::kL2_m);
-  std::array<fw::AgatGains<float>, 1> gains{};
-  gains[0] = {mcu::pil::kKp, mcu::pil::kC1, mcu::pil::kC2, mcu::pil::kFd1, mcu::pil::kFd2};
-  const std::array<fw::Reference<float>, 1> refs{fw::Reference<float>::Constant(0.0f)};
-  fw::ControlLimits<float> limits;
-  limits.torque_Nm = 12.0f;
+  mcu::SemihostWrite0(AGAT_PIL_PREDICT_NAME);
+  fw::ChainParams<Scalar, 2> params;
+  params.links[0] = fw::LinkParams<Scalar>::UniformRod(Scalar(mcu::pil::kM1_kg), Scalar(mcu::pil::kL1_m));
+  params.links[1] = fw::LinkParams<Scalar>::UniformRod(Scalar(mcu::pil::kM2_kg), Scalar(mcu::pil::kL2_m));
+  std::array<fw::AgatGains<Scalar>, 1> gains{};
+  gains[0] = {Scalar(mcu::pil::kKp), Scalar(mcu::pil::kC1), Scalar(mcu::pil::kC2), Scalar(mcu::pil::kFd1),
+              Scalar(mcu::pil::kFd2)};
+  const std::array<fw::Reference<Scalar>, 1> refs{fw::Reference<Scalar>::Constant(Scalar(0))};
+  fw::ControlLimits<Scalar> limits;
+  limits.torque_Nm = Scalar(12);
   const std::array<int, 1> passive{1};
-  if (g_control.Init(params, passive, gains, refs, limits, 1e-6f) != fw::ErrorCode::kOk ||
-      g_clocks[0].Init(refs[0], 1000.0f) != fw::ErrorCode::kOk) {
+  if (g_control.Init(params, passive, gains, refs, limits, Scalar(1e-6f)) != fw::ErrorCode::kOk ||
+      g_clocks[0].Init(refs[0], Scalar(1000)) != fw::ErrorCode::kOk) {
     mcu::SemihostWrite0("error init\n");
     return 1;
   }
-  g_predict.Init(params);
-  const std::int64_t horizons[] = {100, 1000};
+  g_predict.Init(params, kSubsteps);
+  const std::int64_t* horizons = kHorizons;
   int refused = 0;
   for (std::size_t i = 0; i < 2; ++i) {
     const auto& v = RunCase(horizons[i]);
@@ -79,7 +100,8 @@ int main() {
     Line line;
     line.Append("predict ").AppendInt(static_cast<std::int32_t>(i)).Append(" ")
         .AppendInt(static_cast<std::int32_t>(v.steps_done)).Append(accepted ? " accept " : " refuse ")
-        .AppendFloat(v.t_s, 6).Append(" ").AppendFloat(v.max_abs_dq_act_rad_s, 6).Append("\n");
+        .AppendFloat(static_cast<float>(v.t_s), 6).Append(" ")
+        .AppendFloat(static_cast<float>(v.max_abs_dq_act_rad_s), 6).Append("\n");
     mcu::SemihostWrite0(line.c_str());
   }
   mcu::SemihostWrite0("done\n");

@@ -482,7 +482,7 @@ TEST_CASE("the float prediction keeps a creeping joint moving: pendubot 1 on con
   INFO("escapes " << escapes << ", worst |predicted - simulated| " << worst_dt_s << " s");
   CHECK(escapes > 18);
   CHECK(false_accepts == 0);
-  CHECK(worst_dt_s < 0.05);  // measured 0.035 s (q2ref = +-1.92 rad); margin 40 %
+  CHECK(worst_dt_s < 0.05);  // measured 0.035 s (q2ref = +-1.885 rad); margin 40 %
 }
 
 TEST_CASE("the prediction in double with the simulator's 4 substeps is the simulator's computation", "[prediction][sweep]") {

@@ -15,6 +15,7 @@
 #include <iostream>
 #include <thread>
 
+#include "fw/arming_prediction.hpp"
 #include "sim/animation.hpp"
 #include "sim/outputs.hpp"
 #include "sim/runner.hpp"
@@ -351,7 +352,7 @@ int main(int argc, char** argv) {
   sweep->add_option("--predict-substeps", extras.predict_substeps,
                     "RK4 steps per control period in the prediction (default 1, as the node runs it; more: "
                     "the experiment of docs/results.md)")
-      ->check(CLI::Range(1, 16));
+      ->check(CLI::Range(1, fw::ArmingPrediction<double, 2, 1>::kMaxSubsteps));
   sweep->add_option("--model-mass-scale", extras.model_mass_scale,
                     "JOINT=FACTOR: the firmware model's link JOINT (one-based) FACTOR times as heavy (mass and "
                     "inertia); the plant unchanged");

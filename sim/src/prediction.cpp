@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 #include "fw/arming_prediction.hpp"
 #include "fw/control_step.hpp"
@@ -69,7 +70,10 @@ PredictionResult PredictScalarTyped(const Scenario& s, double horizon_s, double 
 
 PredictionResult Predict(const Scenario& s, double horizon_s, double envelope_rad_s, PredictScalar scalar,
                          int substeps) {
-  if (substeps < 1 || substeps > 16) throw std::invalid_argument("the prediction: substeps must be in [1, 16]");
+  constexpr int kMax = fw::ArmingPrediction<double, 2, 1>::kMaxSubsteps;
+  if (substeps < 1 || substeps > kMax) {
+    throw std::invalid_argument("the prediction: substeps must be in [1, " + std::to_string(kMax) + "]");
+  }
   return scalar == PredictScalar::kFloat ? PredictScalarTyped<float>(s, horizon_s, envelope_rad_s, substeps)
                                          : PredictScalarTyped<double>(s, horizon_s, envelope_rad_s, substeps);
 }

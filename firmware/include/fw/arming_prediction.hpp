@@ -196,12 +196,9 @@ class ArmingPrediction {
     return verdict_;
   }
 
-  // One control period with the torque held: substeps_ RK4 steps.
+  // One control period with the torque held: substeps_ RK4 steps (with one,
+  // h = period_s exactly: x / 1 is exact in IEEE arithmetic).
   void Integrate(const VecN& tau_Nm, Scalar period_s) {
-    if (substeps_ == 1) {
-      Rk4(tau_Nm, period_s);
-      return;
-    }
     const Scalar h = period_s / static_cast<Scalar>(substeps_);
     for (int n = 0; n < substeps_; ++n) Rk4(tau_Nm, h);
   }

@@ -73,6 +73,10 @@ agat_unit_test(test_arming_prediction test_arming_prediction.cpp)
 target_link_libraries(test_arming_prediction PRIVATE agat_config)
 agat_counting_allocator(test_arming_prediction)
 target_compile_definitions(test_arming_prediction PRIVATE AGAT_SOURCE_SCENARIOS_DIR="${PROJECT_SOURCE_DIR}/sim/scenarios")
+# Its shadow: a start one LSB away, refused when the two part.
+agat_unit_test(test_prediction_shadow test_prediction_shadow.cpp)
+target_link_libraries(test_prediction_shadow PRIVATE agat_config)
+target_compile_definitions(test_prediction_shadow PRIVATE AGAT_SOURCE_SCENARIOS_DIR="${PROJECT_SOURCE_DIR}/sim/scenarios")
 # Float over long runs: a node at k = 1e8, a joint after 1e6 revolutions.
 agat_unit_test(test_long_run test_long_run.cpp)
 # The product image's cycle (firmware/board/board_app.hpp) against the

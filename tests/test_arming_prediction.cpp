@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -128,16 +129,30 @@ const char* kSeeds[] = {"seed-fig2", "seed-fig3", "seed-fig3-stabilise", "seed-f
 
 }  // namespace
 
-TEST_CASE("prediction keys: supervisor.predict_horizon_s (default 0 = off), predict_steps_per_cycle", "[prediction][config]") {
+TEST_CASE("prediction keys: supervisor.predict_horizon_s (default 0 = off), predict_steps_per_cycle, the shadow's", "[prediction][config]") {
   const fw::SupervisorConfig<double> d;
   CHECK(d.predict_horizon_s == 0.0);
   CHECK(d.predict_steps_per_cycle == 10);
-  const std::string ok =
-      WriteTemp("ok.yaml", kNode + "supervisor: {enabled: true, predict_horizon_s: 2.5, predict_steps_per_cycle: 40}\n");
+  CHECK(d.predict_shadow_q_rad == 3.8e-4);  // the shadow (tests/test_prediction_shadow.cpp): on by default
+  CHECK(d.predict_shadow_dq_rad_s == 0.011);
+  CHECK(d.predict_divergence_rad == 1.0);
+  CHECK(d.Valid());
+  const std::string ok = WriteTemp("ok.yaml", kNode +
+                                                  "supervisor: {enabled: true, predict_horizon_s: 2.5, predict_steps_per_cycle: 40, "
+                                                  "predict_shadow_q_rad: 0.001, predict_shadow_dq_rad_s: 0.02, "
+                                                  "predict_divergence_rad: 1.5}\n");
   const auto c = agatcfg::LoadNodeConfig(ok);
   CHECK(c.supervisor.predict_horizon_s == 2.5);
   CHECK(c.supervisor.predict_steps_per_cycle == 40);
+  CHECK(c.supervisor.predict_shadow_q_rad == 0.001);
+  CHECK(c.supervisor.predict_shadow_dq_rad_s == 0.02);
+  CHECK(c.supervisor.predict_divergence_rad == 1.5);
   fs::remove(ok);
+  // No shadow: its offset is not checked against the bound.
+  const std::string off =
+      WriteTemp("off.yaml", kNode + "supervisor: {enabled: true, predict_divergence_rad: 0, predict_shadow_q_rad: 5}\n");
+  CHECK(agatcfg::LoadNodeConfig(off).supervisor.predict_divergence_rad == 0.0);
+  fs::remove(off);
   struct Bad {
     const char* value;
     const char* says;
@@ -148,6 +163,11 @@ TEST_CASE("prediction keys: supervisor.predict_horizon_s (default 0 = off), pred
       {"predict_horizon_s: 4000.0", "key 'supervisor.predict_horizon_s': must be at most 3600 s"},
       {"predict_steps_per_cycle: 1", "key 'supervisor.predict_steps_per_cycle': must be >= 2"},
       {"predict_steps_per_cycle: 0", "key 'supervisor.predict_steps_per_cycle'"},
+      {"predict_shadow_q_rad: -0.001", "key 'supervisor.predict_shadow_q_rad'"},
+      {"predict_shadow_dq_rad_s: .nan", "key 'supervisor.predict_shadow_dq_rad_s'"},
+      {"predict_divergence_rad: .inf", "key 'supervisor.predict_divergence_rad'"},
+      {"predict_shadow_q_rad: 4.0", "key 'supervisor.predict_shadow_q_rad': predict_shadow_q_rad must be below"},
+      {"predict_divergence_rad: 0.0001", "key 'supervisor.predict_divergence_rad': predict_shadow_q_rad must be below"},
   };
   for (const Bad& b : bad) {
     INFO(b.value);
@@ -175,6 +195,12 @@ TEST_CASE("prediction keys: supervisor.predict_horizon_s (default 0 = off), pred
   CHECK(fw::Validate(n).code == fw::ErrorCode::kConfigSupervisorInvalid);
   n.supervisor.predict_horizon_s = 20.0;
   CHECK(fw::Validate(n).ok());
+  n.supervisor.predict_shadow_q_rad = 4.0;  // the shadow would start diverged
+  CHECK(fw::Validate(n).code == fw::ErrorCode::kConfigSupervisorInvalid);
+  n.supervisor.predict_divergence_rad = 0.0;  // no shadow
+  CHECK(fw::Validate(n).ok());
+  n.supervisor.predict_shadow_dq_rad_s = std::numeric_limits<double>::infinity();
+  CHECK(fw::Validate(n).code == fw::ErrorCode::kConfigSupervisorInvalid);
 }
 
 TEST_CASE("prediction cycles: the fewest P with P C >= (P - 1) + H", "[prediction]") {
@@ -241,6 +267,9 @@ TEST_CASE("a predicted escape is refused before any torque: 210, cause predicted
       sim::Scenario t = s;
       t.fw.supervisor.predict_horizon_s = k.horizon_s;
       t.fw.supervisor.predict_steps_per_cycle = k.steps_per_cycle;
+      // The escape alone: the shadow (which refuses this start earlier when
+      // the arm has moved freely over the cycles) is test_prediction_shadow.cpp's.
+      t.fw.supervisor.predict_divergence_rad = 0.0;
       sim::PlantNodeOptions po;
       po.lockstep = true;
       auto plant = sim::PlantNode::Create(t, po);
@@ -363,7 +392,12 @@ TEST_CASE("no false accept on the seed scenarios with the exact model (horizon =
         s.fw.supervisor.dq_envelope_rad_s = 20.25;
         const SimRun r = Simulate(s);
         for (auto scalar : {sim::PredictScalar::kFloat, sim::PredictScalar::kDouble}) {
-          const sim::PredictionResult p = sim::Predict(s, horizon_s, 20.25, scalar);
+          // Without the shadow (the escape times are checked on it), and
+          // with the node's default shadow (it may only refuse more).
+          const sim::PredictionResult p = sim::Predict(s, horizon_s, 20.25, scalar, 1, sim::PredictShadow{});
+          const sim::PredictionResult ps = sim::Predict(s, horizon_s, 20.25, scalar);
+          if (!ps.refused && r.outcome == SimOutcome::kEscaped) ++*false_accepts;
+          if (p.refused) CHECK(ps.refused);
           if (report) {
             std::printf("  %-30s %-6s sim %-9s %7.3f s | predict %-6s %7.3f s joint %d %s\n", name.c_str(),
                         scalar == sim::PredictScalar::kFloat ? "float" : "double",
@@ -460,6 +494,7 @@ TEST_CASE("the float prediction keeps a creeping joint moving: pendubot 1 on con
   sim::SweepPrediction p;
   p.horizon_s = 20.0;
   p.envelope_rad_s = 20.0;
+  p.shadow = sim::PredictShadow{};  // the sum alone: no shadow (test_prediction_shadow.cpp has it)
   const auto cells = sim::Sweep(s, sim::ParseGridAxis("ref_value=-3.14159265:3.14159265:181"),
                                 sim::ParseGridAxis("q1=0:0:1"), 2, nullptr, &p);
   REQUIRE(cells.size() == 181);
@@ -502,8 +537,9 @@ TEST_CASE("the prediction in double with the simulator's 4 substeps is the simul
   sim::SetQuantity(&s, "ref_frequency", 2.0);
   const SimRun r = Simulate(s);
   REQUIRE(r.outcome == SimOutcome::kEscaped);
-  const sim::PredictionResult same = sim::Predict(s, 20.0, 20.0, sim::PredictScalar::kDouble, 4);
-  const sim::PredictionResult node = sim::Predict(s, 20.0, 20.0, sim::PredictScalar::kDouble, 1);
+  const sim::PredictShadow none{};  // the computation alone, no shadow
+  const sim::PredictionResult same = sim::Predict(s, 20.0, 20.0, sim::PredictScalar::kDouble, 4, none);
+  const sim::PredictionResult node = sim::Predict(s, 20.0, 20.0, sim::PredictScalar::kDouble, 1, none);
   INFO("simulator " << r.t_s << " s, double x4 " << same.t_s << " s, double x1 " << node.t_s << " s");
   REQUIRE(same.refused);
   CHECK(std::fabs(same.t_s - r.t_s) <= 0.0015);  // measured 0.000 s; the period is 0.001 s

@@ -110,6 +110,9 @@ void RequireSame(const fw::NodeConfig<float>& g, const fw::NodeConfig<float>& r)
   CHECK(s.model_check_window_periods == t.model_check_window_periods);
   CHECK(Same(s.predict_horizon_s, t.predict_horizon_s));
   CHECK(s.predict_steps_per_cycle == t.predict_steps_per_cycle);
+  CHECK(Same(s.predict_shadow_q_rad, t.predict_shadow_q_rad));
+  CHECK(Same(s.predict_shadow_dq_rad_s, t.predict_shadow_dq_rad_s));
+  CHECK(Same(s.predict_divergence_rad, t.predict_divergence_rad));
   CHECK(g.master_id == r.master_id);
   CHECK(g.board.status_id == r.board.status_id);
   CHECK(g.board.command_id == r.board.command_id);

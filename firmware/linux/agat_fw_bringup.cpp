@@ -204,6 +204,14 @@ int CheckConfig(const fw::NodeConfig<double>& c, const std::string& name) {
     std::printf("  prediction before arming: %g s (%ld periods) at %ld model steps per cycle: %ld arming cycles, "
                 "%ld of them zero torque (%.3f s); refuses (210) a predicted escape\n",
                 c.supervisor.predict_horizon_s, h, per, cycles, cycles - 1, static_cast<double>(cycles - 1) / c.rate_hz);
+    if (c.supervisor.predict_divergence_rad > 0.0) {
+      std::printf("  its shadow: a start %g rad and %g rad/s away in every joint, integrated alongside (twice the work "
+                  "per step); refuses (210, prediction_diverged) when the two part by more than %g rad\n",
+                  c.supervisor.predict_shadow_q_rad, c.supervisor.predict_shadow_dq_rad_s,
+                  c.supervisor.predict_divergence_rad);
+    } else {
+      std::printf("  its shadow: off (supervisor.predict_divergence_rad = 0)\n");
+    }
   } else {
     std::printf("  prediction before arming: off (supervisor.predict_horizon_s = %g%s)\n",
                 c.supervisor.predict_horizon_s, c.supervise ? "" : ", supervisor off");

@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <thread>
 
 #include "fw/arming_prediction.hpp"
@@ -200,6 +201,12 @@ struct SweepExtras {
   std::string predict_scalar = "float";
   double predict_envelope_fraction = 1.0;  // the prediction refuses at this fraction of the envelope
   int predict_substeps = 1;                // RK4 steps per control period in the prediction
+  // The prediction's shadow: NaN = the scenario's supervisor.predict_shadow_q_rad,
+  // _dq_rad_s, predict_divergence_rad (as the node takes them).
+  double predict_shadow_q_rad = std::numeric_limits<double>::quiet_NaN();
+  double predict_shadow_dq_rad_s = std::numeric_limits<double>::quiet_NaN();
+  double predict_divergence_rad = std::numeric_limits<double>::quiet_NaN();
+  sim::StartShift shift{};                 // every cell's start moved by this in every joint
   std::vector<std::string> model_mass_scale;  // "J=F": the firmware model's link J (one-based) F times as heavy
 };
 
@@ -235,6 +242,11 @@ int SweepCommand(const std::string& scenario_path, const std::vector<std::string
     }
     predict.scalar = extras.predict_scalar == "double" ? sim::PredictScalar::kDouble : sim::PredictScalar::kFloat;
     predict.substeps = extras.predict_substeps;
+    const fw::SupervisorConfig<double>& sup = s.fw.supervisor;
+    auto pick = [](double given, double scenario) { return std::isnan(given) ? scenario : given; };
+    predict.shadow = sim::PredictShadow{pick(extras.predict_shadow_q_rad, sup.predict_shadow_q_rad),
+                                        pick(extras.predict_shadow_dq_rad_s, sup.predict_shadow_dq_rad_s),
+                                        pick(extras.predict_divergence_rad, sup.predict_divergence_rad)};
   }
   const auto t0 = std::chrono::steady_clock::now();
   const auto cells = sim::Sweep(
@@ -244,7 +256,7 @@ int SweepCommand(const std::string& scenario_path, const std::vector<std::string
                      100.0 * static_cast<double>(done) / static_cast<double>(total));
         if (done == total) std::fprintf(stderr, "\n");
       },
-      extras.predict_horizon_s > 0.0 ? &predict : nullptr);
+      extras.predict_horizon_s > 0.0 ? &predict : nullptr, extras.shift);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   sim::StagingDir stage(out_dir);
   WriteText(stage.File("sweep.csv"), sim::SweepCsv(cells));
@@ -353,6 +365,20 @@ int main(int argc, char** argv) {
                     "RK4 steps per control period in the prediction (default 1, as the node runs it; more: "
                     "the experiment of docs/results.md)")
       ->check(CLI::Range(1, fw::ArmingPrediction<double, 2, 1>::kMaxSubsteps));
+  sweep->add_option("--predict-shadow-q", extras.predict_shadow_q_rad,
+                    "the prediction's shadow: its offset in every q [rad] (default: the scenario's "
+                    "supervisor.predict_shadow_q_rad)");
+  sweep->add_option("--predict-shadow-dq", extras.predict_shadow_dq_rad_s,
+                    "the shadow's offset in every dq [rad/s] (default: supervisor.predict_shadow_dq_rad_s)");
+  sweep->add_option("--predict-divergence", extras.predict_divergence_rad,
+                    "refuse (prediction_diverged) when the shadow's q parts from the prediction's by more than "
+                    "this [rad] (default: supervisor.predict_divergence_rad); 0: no shadow; inf: measured only "
+                    "(the predict_divergence_rad column), never refused");
+  sweep->add_option("--shift-start-q", extras.shift.q_rad,
+                    "move every cell's initial q by this in every joint [rad], after the grid (simulator and "
+                    "prediction)");
+  sweep->add_option("--shift-start-dq", extras.shift.dq_rad_s,
+                    "move every cell's initial dq by this in every joint [rad/s], after the grid");
   sweep->add_option("--model-mass-scale", extras.model_mass_scale,
                     "JOINT=FACTOR: the firmware model's link JOINT (one-based) FACTOR times as heavy (mass and "
                     "inertia); the plant unchanged");

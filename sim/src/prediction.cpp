@@ -14,7 +14,8 @@ namespace sim {
 namespace {
 
 template <typename S, int N, int L>
-PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelope_rad_s, int substeps) {
+PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelope_rad_s, int substeps,
+                              const PredictShadow& shadow) {
   using VecN = Eigen::Matrix<S, N, 1>;
   const fw::NodeConfig<S> c = s.fw.template Cast<S>();
   fw::ControlStep<S, N, L> control;
@@ -42,6 +43,8 @@ PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelo
   const long steps = std::lround(horizon_s * s.fw.rate_hz);
   fw::ArmingPrediction<S, N, L> p;
   p.Init(control.params(), substeps);
+  p.SetShadow(static_cast<S>(shadow.q_offset_rad), static_cast<S>(shadow.dq_offset_rad_s),
+              static_cast<S>(shadow.divergence_rad));
   const auto& v = p.Run(&control, clocks, q, dq, lo, hi, env, period_s, steps);
   PredictionResult r;
   r.refused = v.state == fw::PredictionState::kRefused;
@@ -49,17 +52,20 @@ PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelo
   r.joint = v.joint;
   r.cause = v.cause;
   r.max_abs_dq_act_rad_s = static_cast<double>(v.max_abs_dq_act_rad_s);
+  r.max_divergence_rad = static_cast<double>(v.max_divergence_rad);
+  r.max_dq_divergence_rad_s = static_cast<double>(v.max_dq_divergence_rad_s);
   r.steps = static_cast<long>(v.steps_done);
   return r;
 }
 
 template <typename S>
-PredictionResult PredictScalarTyped(const Scenario& s, double horizon_s, double envelope_rad_s, int substeps) {
+PredictionResult PredictScalarTyped(const Scenario& s, double horizon_s, double envelope_rad_s, int substeps,
+                              const PredictShadow& shadow) {
   switch (s.links_count() * 10 + s.passive_count()) {
-    case 21: return PredictTyped<S, 2, 1>(s, horizon_s, envelope_rad_s, substeps);
-    case 31: return PredictTyped<S, 3, 1>(s, horizon_s, envelope_rad_s, substeps);
-    case 41: return PredictTyped<S, 4, 1>(s, horizon_s, envelope_rad_s, substeps);
-    case 42: return PredictTyped<S, 4, 2>(s, horizon_s, envelope_rad_s, substeps);
+    case 21: return PredictTyped<S, 2, 1>(s, horizon_s, envelope_rad_s, substeps, shadow);
+    case 31: return PredictTyped<S, 3, 1>(s, horizon_s, envelope_rad_s, substeps, shadow);
+    case 41: return PredictTyped<S, 4, 1>(s, horizon_s, envelope_rad_s, substeps, shadow);
+    case 42: return PredictTyped<S, 4, 2>(s, horizon_s, envelope_rad_s, substeps, shadow);
     default: break;
   }
   throw std::runtime_error("the prediction: " + std::to_string(s.links_count()) + " links with " +
@@ -69,13 +75,20 @@ PredictionResult PredictScalarTyped(const Scenario& s, double horizon_s, double 
 }  // namespace
 
 PredictionResult Predict(const Scenario& s, double horizon_s, double envelope_rad_s, PredictScalar scalar,
-                         int substeps) {
+                         int substeps, const std::optional<PredictShadow>& given) {
+  const fw::SupervisorConfig<double>& sup = s.fw.supervisor;
+  const PredictShadow shadow =
+      given ? *given : PredictShadow{sup.predict_shadow_q_rad, sup.predict_shadow_dq_rad_s, sup.predict_divergence_rad};
   constexpr int kMax = fw::ArmingPrediction<double, 2, 1>::kMaxSubsteps;
   if (substeps < 1 || substeps > kMax) {
     throw std::invalid_argument("the prediction: substeps must be in [1, " + std::to_string(kMax) + "]");
   }
-  return scalar == PredictScalar::kFloat ? PredictScalarTyped<float>(s, horizon_s, envelope_rad_s, substeps)
-                                         : PredictScalarTyped<double>(s, horizon_s, envelope_rad_s, substeps);
+  if (!std::isfinite(shadow.q_offset_rad) || !std::isfinite(shadow.dq_offset_rad_s) ||
+      std::isnan(shadow.divergence_rad) || shadow.divergence_rad < 0.0) {
+    throw std::invalid_argument("the prediction: the shadow's offsets must be finite and its divergence bound >= 0");
+  }
+  return scalar == PredictScalar::kFloat ? PredictScalarTyped<float>(s, horizon_s, envelope_rad_s, substeps, shadow)
+                                         : PredictScalarTyped<double>(s, horizon_s, envelope_rad_s, substeps, shadow);
 }
 
 void ScaleModelMass(Scenario* s, int joint, double factor) {

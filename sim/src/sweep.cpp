@@ -111,7 +111,8 @@ CellClass Classify(const Scenario& s, const RunResult& r) {
 }
 
 std::vector<Cell> Sweep(const Scenario& base, const GridAxis& x, const GridAxis& y, int threads,
-                        const std::function<void(long, long)>& progress, const SweepPrediction* predict) {
+                        const std::function<void(long, long)>& progress, const SweepPrediction* predict,
+                        const StartShift& shift) {
   const long total = static_cast<long>(x.n) * y.n;
   std::vector<Cell> cells(static_cast<std::size_t>(total));
   std::atomic<long> next{0};
@@ -128,10 +129,13 @@ std::vector<Cell> Sweep(const Scenario& base, const GridAxis& x, const GridAxis&
         Scenario s = base;
         SetQuantity(&s, x.quantity, c.x);
         SetQuantity(&s, y.quantity, c.y);
+        for (double& q : s.q0_rad) q += shift.q_rad;
+        for (double& v : s.dq0_rad_s) v += shift.dq_rad_s;
         c.result = Run(s, nullptr);
         c.cls = Classify(s, c.result);
         if (predict != nullptr) {
-          c.prediction = Predict(s, predict->horizon_s, predict->envelope_rad_s, predict->scalar, predict->substeps);
+          c.prediction = Predict(s, predict->horizon_s, predict->envelope_rad_s, predict->scalar, predict->substeps,
+                                 predict->shadow);
           c.predicted = true;
         }
       } catch (const std::exception& e) {
@@ -166,7 +170,7 @@ std::string SweepCsv(const std::vector<Cell>& cells) {
   bool predicted = false;
   for (const Cell& c : cells) predicted = predicted || c.predicted;
   std::string out = "x,y,class,final_abs_e,t_converge_s,max_abs_u1_Nm,max_abs_dq1_rad_s,t_escape_s,stop,t_envelope_s";
-  out += predicted ? ",predict,predict_t_s,predict_joint,predict_cause\n" : "\n";
+  out += predicted ? ",predict,predict_t_s,predict_joint,predict_cause,predict_divergence_rad,predict_dq_divergence_rad_s\n" : "\n";
   for (const Cell& c : cells) {
     const SummaryAccumulator& m = c.result.summary;
     AppendNumber(&out, c.x);
@@ -194,6 +198,10 @@ std::string SweepCsv(const std::vector<Cell>& cells) {
       if (p.refused && p.joint >= 0) out += std::to_string(p.joint + 1);
       out += ',';
       if (p.refused) out += fw::ErrorName(p.cause);
+      out += ',';
+      if (c.predicted) AppendNumber(&out, p.max_divergence_rad);
+      out += ',';
+      if (c.predicted) AppendNumber(&out, p.max_dq_divergence_rad_s);
     }
     out += '\n';
   }

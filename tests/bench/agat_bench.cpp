@@ -342,12 +342,13 @@ constexpr KernelInfo kKernels[] = {
     {"chain_law_n4_l2", "ChainAgatLaw<double, 4, 2>::Compute, passive {2, 3} (extra)", "-"},
     {"predict_step_float", "ArmingPrediction<float, 2, 1>: one model step (law + RK4 of 4 accelerations + checks; x1000 = 1 s horizon at 1 kHz)", "-"},
     {"predict_step_double", "ArmingPrediction<double, 2, 1>: the same in double (agat-fw)", "-"},
+    {"predict_step_float_shadow", "ArmingPrediction<float, 2, 1> with the node's default shadow (SetShadow: two trajectories per step)", "-"},
     {"frame_codec", "MIT/AK command encode + decode and reply encode + decode (one drive, one period)", "-"},
     {"baseline", "harness overhead: load one table entry, accumulate", "-"},
 };
 
 template <typename S>
-Stats MeasurePredictStep(const PendubotTable<S>& table, long iterations, int repeats) {
+Stats MeasurePredictStep(const PendubotTable<S>& table, long iterations, int repeats, bool shadow = false) {
   const fw::PendubotParams<double> p = sim::SeedPendubot1();
   const fw::AgatGains<double> g = sim::SeedFig3Stabilise().gains;
   fw::ControlStep<S, 2, 1> control;
@@ -363,6 +364,7 @@ Stats MeasurePredictStep(const PendubotTable<S>& table, long iterations, int rep
     return {0.0, 0.0, 0.0, std::nan("")};
   }
   predict.Init(control.params());
+  if (shadow) predict.SetShadow(static_cast<S>(3.8e-4), static_cast<S>(0.011), static_cast<S>(1));  // supervisor.hpp's defaults
   return Measure(PredictStepKernel<S>{&table, &control, &clocks, &predict}, iterations, repeats);
 }
 
@@ -399,6 +401,7 @@ Stats RunKernel(const std::string& name, const Tables& t, long iterations, int r
   }
   if (name == "predict_step_float") return MeasurePredictStep(t.pf, iterations, repeats);
   if (name == "predict_step_double") return MeasurePredictStep(t.pd, iterations, repeats);
+  if (name == "predict_step_float_shadow") return MeasurePredictStep(t.pf, iterations, repeats, true);
   if (name == "frame_codec") {
     return Measure(FrameCodecKernel{&t.pd, fw::DriveProfile<double>::Ak80_6()}, iterations, repeats);
   }

@@ -14,8 +14,8 @@ namespace {
 
 // Tripwires: a new field in the configuration must be written out here (and
 // compared in tests/test_board_config.cpp). The sizes are GCC's on x86-64.
-static_assert(sizeof(fw::SupervisorConfig<float>) == 108, "SupervisorConfig changed: update BoardConfigHeader");
-static_assert(sizeof(fw::NodeConfig<float>) == 1080, "NodeConfig changed: update BoardConfigHeader");
+static_assert(sizeof(fw::SupervisorConfig<float>) == 120, "SupervisorConfig changed: update BoardConfigHeader");
+static_assert(sizeof(fw::NodeConfig<float>) == 1092, "NodeConfig changed: update BoardConfigHeader");
 
 // A float literal that is exactly the float nearest to v (what Cast<float>
 // gives), or the infinity.
@@ -134,6 +134,9 @@ std::string BoardConfigHeader(const fw::NodeConfig<double>& c, const std::string
   o.SetInt("supervisor.model_check_window_periods", s.model_check_window_periods);
   o.Set("supervisor.predict_horizon_s", s.predict_horizon_s);
   o.SetInt("supervisor.predict_steps_per_cycle", s.predict_steps_per_cycle);
+  o.Set("supervisor.predict_shadow_q_rad", s.predict_shadow_q_rad);
+  o.Set("supervisor.predict_shadow_dq_rad_s", s.predict_shadow_dq_rad_s);
+  o.Set("supervisor.predict_divergence_rad", s.predict_divergence_rad);
   o.SetInt("master_id", c.master_id);
   for (int i = 0; i < fw::kMaxJoints; ++i) {
     const auto& d = c.drives[static_cast<std::size_t>(i)];

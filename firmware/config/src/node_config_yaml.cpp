@@ -50,6 +50,9 @@ const ValueKey kValueKeys[] = {
     {"arm_min_coupling_ratio", &Sup::arm_min_coupling_ratio, false},
     {"model_check_dv_rad_s", &Sup::model_check_dv_rad_s, true},
     {"predict_horizon_s", &Sup::predict_horizon_s, false},
+    {"predict_shadow_q_rad", &Sup::predict_shadow_q_rad, false},
+    {"predict_shadow_dq_rad_s", &Sup::predict_shadow_dq_rad_s, false},
+    {"predict_divergence_rad", &Sup::predict_divergence_rad, false},
 };
 // `limits:` keys and the members they set.
 const ValueKey kLimitKeys[] = {
@@ -194,6 +197,13 @@ void ReadSupervisor(const Field& f, fw::NodeConfig<double>* c) {
     f.Child("predict_steps_per_cycle").Fail("must be >= 2 (model steps per arming cycle; got " +
                                             f.Child("predict_steps_per_cycle").node().Scalar() + ")");
   }
+  if (c->supervisor.predict_divergence_rad > 0.0 &&
+      !(c->supervisor.predict_shadow_q_rad < c->supervisor.predict_divergence_rad)) {
+    const char* key = f.Has("predict_shadow_q_rad") ? "predict_shadow_q_rad" : "predict_divergence_rad";
+    (f.Has(key) ? f.Child(key) : f)
+        .Fail("predict_shadow_q_rad must be below predict_divergence_rad (the shadow would start diverged; 0 "
+              "turns the shadow off)");
+  }
 }
 
 void ReadDrives(const Field& f, fw::NodeConfig<double>* c) {
@@ -264,6 +274,9 @@ std::string BadSupervisorKey(const Sup& s) {
   if (!(s.jump_margin >= 1.0)) return "supervisor.jump_margin";
   if (!(s.predict_horizon_s <= Sup::kMaxPredictHorizon_s)) return "supervisor.predict_horizon_s";
   if (s.predict_steps_per_cycle < 2U) return "supervisor.predict_steps_per_cycle";
+  if (s.predict_divergence_rad > 0.0 && !(s.predict_shadow_q_rad < s.predict_divergence_rad)) {
+    return "supervisor.predict_shadow_q_rad";
+  }
   return "supervisor";
 }
 

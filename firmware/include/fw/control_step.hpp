@@ -133,6 +133,19 @@ class ControlStep {
   }
 
   const JointPartition<N, L>& partition() const { return partition_; }
+  // True when the law depends on an actuated joint's angle other than
+  // through the model's sines and cosines: the null-space task's posture
+  // stiffness on q1 - q1*. Otherwise the closed loop is 2 pi periodic in
+  // every joint (the passive errors are wrapped, WrapAngle).
+  bool posture_stiffness() const {
+    if constexpr (N - L > L) {
+      if (!pendubot_) {
+        const NullSpaceTask<Scalar>& t = chain_law_.null_space_task();
+        return t.enabled && t.kq_1_s2 != Scalar(0);
+      }
+    }
+    return false;
+  }
   const std::array<Reference<Scalar>, L>& references() const { return references_; }
   const ChainParams<Scalar, N>& params() const { return params_; }  // the model the law uses
   const Output& output() const { return out_; }

@@ -49,6 +49,7 @@ enum class ErrorCode : std::uint16_t {
   kNotInitialised = 45,       // law used before a successful Init()
   kNullSpaceInvalid = 46,     // the null-space task: a gain negative or not finite, a posture not finite, or m = l
   kPredictedEscape = 47,      // the prediction before arming: an actuated joint's predicted |dq| leaves the envelope
+  kPredictionDiverged = 48,   // the prediction before arming: its shadow (a start one offset away) parted from it
 
   // Reference.
   kReferenceInvalid = 60,     // a non-finite or out-of-range reference parameter
@@ -99,6 +100,7 @@ constexpr const char* ErrorName(ErrorCode code) {
     case ErrorCode::kNotInitialised: return "not_initialised";
     case ErrorCode::kNullSpaceInvalid: return "null_space_invalid";
     case ErrorCode::kPredictedEscape: return "predicted_escape";
+    case ErrorCode::kPredictionDiverged: return "prediction_diverged";
     case ErrorCode::kReferenceInvalid: return "reference_invalid";
     case ErrorCode::kPeriodInvalid: return "period_invalid";
     case ErrorCode::kLimitInvalid: return "limit_invalid";

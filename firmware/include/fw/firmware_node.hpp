@@ -133,6 +133,7 @@ class FirmwareNode {
     model_.Init(control_.params(), cfg_.model_check_window_periods, cfg_.model_check_dv_rad_s, period_s_);
     // The prediction's horizon in periods, and the cycles it spans.
     predict_.Init(control_.params());
+    predict_.SetShadow(cfg_.predict_shadow_q_rad, cfg_.predict_shadow_dq_rad_s, cfg_.predict_divergence_rad);
     predict_steps_ = static_cast<std::int64_t>(std::llround(static_cast<double>(cfg_.predict_horizon_s) *
                                                             static_cast<double>(timing.rate_hz)));
     predict_cycles_ = ArmingPrediction<Scalar, N, L>::Cycles(predict_steps_, cfg_.predict_steps_per_cycle);

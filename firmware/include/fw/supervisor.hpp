@@ -54,7 +54,8 @@ enum class FaultCode : std::uint16_t {
   kCouplingLost = 209,         // coupling below the warning level for coupling_fault_periods, or the law refused
   kReferenceInfeasible = 210,  // refused at arming: the reference's speed or acceleration beyond its bound, or
                                // (predict_horizon_s > 0) the predicted |dq| of an actuated joint leaves the
-                               // envelope (cause predicted_escape; value: the predicted time [s]; joint: which)
+                               // envelope (cause predicted_escape; value: the predicted time [s]; joint: which),
+                               // or its shadow parts from it (cause prediction_diverged; threshold: the bound)
   kOverruns = 211,             // overrun_fault_periods consecutive loop overruns
   kBusOff = 212,               // the CAN controller is bus-off
   kBusErrors = 213,            // bus errors (error frames) in bus_error_fault_periods consecutive periods
@@ -188,6 +189,19 @@ struct SupervisorConfig {
   // arming cycle (>= 2; zero torque is commanded meanwhile).
   Scalar predict_horizon_s = Scalar(0);
   std::uint32_t predict_steps_per_cycle = 10;
+  // Its shadow (ArmingPrediction::SetShadow): a second start, the measured
+  // state plus predict_shadow_q_rad in every q and predict_shadow_dq_rad_s
+  // in every dq, integrated alongside; refused (cause prediction_diverged)
+  // when the two q part by more than predict_divergence_rad, or the shadow
+  // escapes while the prediction does not. 0: no shadow. The defaults: one
+  // LSB of the AK80-6's 16-bit position code over +-12.5 rad (3.8e-4 rad)
+  // and of its 12-bit velocity code over +-22.5 rad/s (0.011 rad/s); 1 rad,
+  // half the smallest divergence measured on a cell that the prediction
+  // without a shadow accepts and the simulator sees escape (2.17 rad, the
+  // full-resolution grids; docs/results.md, "The shadow").
+  Scalar predict_shadow_q_rad = Scalar(3.8e-4);
+  Scalar predict_shadow_dq_rad_s = Scalar(0.011);
+  Scalar predict_divergence_rad = Scalar(1);
 
   template <typename Other>
   SupervisorConfig<Other> Cast() const {
@@ -219,6 +233,9 @@ struct SupervisorConfig {
     o.model_check_window_periods = model_check_window_periods;
     o.predict_horizon_s = static_cast<Other>(predict_horizon_s);
     o.predict_steps_per_cycle = predict_steps_per_cycle;
+    o.predict_shadow_q_rad = static_cast<Other>(predict_shadow_q_rad);
+    o.predict_shadow_dq_rad_s = static_cast<Other>(predict_shadow_dq_rad_s);
+    o.predict_divergence_rad = static_cast<Other>(predict_divergence_rad);
     return o;
   }
 
@@ -231,7 +248,8 @@ struct SupervisorConfig {
     }
     const Scalar finite[] = {stale_min_torque_Nm, jump_margin, coupling_warn_ratio, ref_max_speed_rad_s,
                              ref_max_accel_rad_s2, safestop_kd_Nms, safestop_max_torque_Nm,
-                             safestop_done_speed_rad_s, arm_min_coupling_ratio, predict_horizon_s};
+                             safestop_done_speed_rad_s, arm_min_coupling_ratio, predict_horizon_s,
+                             predict_shadow_q_rad, predict_shadow_dq_rad_s, predict_divergence_rad};
     for (Scalar v : finite) {
       if (!std::isfinite(v) || v < Scalar(0)) return false;
     }
@@ -245,6 +263,8 @@ struct SupervisorConfig {
     // At most an hour of prediction; at least 2 steps per cycle (one for
     // the cycle's own free motion).
     if (!(predict_horizon_s <= kMaxPredictHorizon_s) || predict_steps_per_cycle < 2U) return false;
+    // A shadow farther from the start than the bound would refuse at once.
+    if (predict_divergence_rad > Scalar(0) && !(predict_shadow_q_rad < predict_divergence_rad)) return false;
     return jump_margin >= Scalar(1);
   }
   static constexpr Scalar kMaxPredictHorizon_s = Scalar(3600);

@@ -7,6 +7,7 @@
 // internal dynamics before arming").
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include "fw/error_code.hpp"
@@ -22,6 +23,8 @@ struct PredictionResult {
   int joint = -1;     // refused on the envelope: the actuated joint, zero-based; -1 otherwise
   fw::ErrorCode cause = fw::ErrorCode::kOk;  // predicted_escape, or the law's refusal code
   double max_abs_dq_act_rad_s = 0.0;         // the largest predicted actuated |dq|
+  double max_divergence_rad = 0.0;           // with a shadow: the largest |q - q_shadow| (+inf: shadow lost)
+  double max_dq_divergence_rad_s = 0.0;      // and the largest |dq - dq_shadow|
   long steps = 0;                            // model steps taken
 };
 
@@ -32,8 +35,18 @@ struct PredictionResult {
 // steps: the run's first torque is at the initial state, as in `agat-sim run`.
 // Throws std::runtime_error when the control step refuses the scenario.
 // substeps: RK4 steps per control period (fw::ArmingPrediction::Init).
+// shadow: fw::ArmingPrediction::SetShadow's offsets and divergence bound
+// (divergence_rad 0: off; +inf: max_divergence_rad measured, never refused);
+// none: the scenario's supervisor.predict_shadow_q_rad, _dq_rad_s and
+// predict_divergence_rad, as the node takes them.
+struct PredictShadow {
+  double q_offset_rad = 0.0;
+  double dq_offset_rad_s = 0.0;
+  double divergence_rad = 0.0;
+};
 PredictionResult Predict(const Scenario& s, double horizon_s, double envelope_rad_s,
-                         PredictScalar scalar = PredictScalar::kFloat, int substeps = 1);
+                         PredictScalar scalar = PredictScalar::kFloat, int substeps = 1,
+                         const std::optional<PredictShadow>& shadow = std::nullopt);
 
 // The firmware's model of link `joint` (zero-based) made `factor` times as
 // heavy: its mass and its inertia about the hinge (a uniform rod's I = m l^2 / 3

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -63,20 +64,33 @@ struct SweepPrediction {
   double envelope_rad_s = 0.0;
   PredictScalar scalar = PredictScalar::kFloat;
   int substeps = 1;  // RK4 steps per control period in the prediction
+  std::optional<PredictShadow> shadow;  // none: the scenario's supervisor keys (the node's)
+};
+
+// Every cell's initial state moved by the same amount in every joint, after
+// the grid has set it (the simulator and the prediction both start there):
+// e.g. one LSB of the drives' codes, to see whether a cell's label is a
+// property of its start at the sensing's resolution (docs/results.md).
+struct StartShift {
+  double q_rad = 0.0;
+  double dq_rad_s = 0.0;
 };
 
 // Runs every cell (x-major: cell index = ix * ny + iy). progress(done, total)
 // is called from the calling thread about twice a second and at the end.
 // With `predict`, each cell's prediction too.
 std::vector<Cell> Sweep(const Scenario& base, const GridAxis& x, const GridAxis& y, int threads,
-                        const std::function<void(long, long)>& progress, const SweepPrediction* predict = nullptr);
+                        const std::function<void(long, long)>& progress, const SweepPrediction* predict = nullptr,
+                        const StartShift& shift = StartShift{});
 
 // The sweep as CSV text (header x,y,class,final_abs_e,t_converge_s,
 // max_abs_u1_Nm,max_abs_dq1_rad_s,t_escape_s,stop,t_envelope_s; the last:
 // first time |dq_act| left the envelope limits.dq_envelope_rad_s, empty if
 // never or if the envelope is infinite). Cells with a prediction add the
 // columns predict (accept / refuse), predict_t_s, predict_joint (one-based,
-// empty when not about one joint) and predict_cause.
+// empty when not about one joint), predict_cause and predict_divergence_rad
+// (the largest |q - q_shadow| over the prediction, 0 without a shadow, inf
+// once the shadow is lost).
 std::string SweepCsv(const std::vector<Cell>& cells);
 
 }  // namespace sim

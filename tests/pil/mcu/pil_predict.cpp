@@ -8,7 +8,8 @@
 // (20.25 rad/s) and torque bound (12 N m): two whole predictions, each
 // bracketed by AgatPilMarkBegin/End, from the state of seed-fig3-stabilise
 // (q = (0, -pi/2), dq = (-1, 2), reference 0, which tracks and is accepted):
-//   case 0: horizon 0.1 s (100 model steps), case 1: horizon 1 s (1000).
+//   case 0: horizon 0.1 s (100 model steps), case 1: horizon 1 s (1000);
+//   cases 2, 3: the same with the node's default shadow (SetShadow).
 // Prints, through semihosting, one line per case and then "done":
 //   predict <index> <steps> <accept|refuse> <t_s> <max |dq1|>
 // Exit status 0 when both were accepted, 1 otherwise, 2 on a trap.
@@ -42,11 +43,13 @@ namespace {
 using Scalar = double;
 constexpr int kSubsteps = 4;
 constexpr std::int64_t kHorizons[] = {10, 100};
+constexpr std::size_t kCases = 2;  // without the shadow
 #define AGAT_PIL_PREDICT_NAME "# agat-pil-predict-double: fw::ArmingPrediction<double, 2, 1>, 4 substeps, on Cortex-M4F\n"
 #else
 using Scalar = float;
 constexpr int kSubsteps = 1;
 constexpr std::int64_t kHorizons[] = {100, 1000};
+constexpr std::size_t kCases = 4;  // 0, 1 without the shadow; 2, 3 with the node's default one
 #define AGAT_PIL_PREDICT_NAME "# agat-pil-predict: fw::ArmingPrediction<float, 2, 1> on Cortex-M4F\n"
 #endif
 
@@ -93,8 +96,12 @@ int main() {
   g_predict.Init(params, kSubsteps);
   const std::int64_t* horizons = kHorizons;
   int refused = 0;
-  for (std::size_t i = 0; i < 2; ++i) {
-    const auto& v = RunCase(horizons[i]);
+  for (std::size_t i = 0; i < kCases; ++i) {
+    // Cases 2 and 3: the node's default shadow (supervisor.hpp: one LSB in
+    // every q and dq, bound 1 rad); this start does not diverge, so the
+    // whole horizon is run twice.
+    if (i == 2) g_predict.SetShadow(Scalar(3.8e-4f), Scalar(0.011f), Scalar(1));
+    const auto& v = RunCase(horizons[i % 2]);
     const bool accepted = v.state == fw::PredictionState::kAccepted;
     refused += accepted ? 0 : 1;
     Line line;

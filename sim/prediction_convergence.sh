@@ -3,7 +3,8 @@
 # "Predicting the internal dynamics before arming", "What the last false accepts are".
 # Called by sim/regenerate_results.sh; runs alone too (about 30 minutes on 2 cores).
 #
-# The grids of sim/prediction_sweeps.sh, exact model only, five times:
+# The grids of sim/prediction_sweeps.sh, exact model only, five times, the prediction without
+# its shadow (--predict-divergence 0: the computation alone; the shadow: sim/prediction_shadow.sh):
 #   base     the simulator as shipped (4 RK4 substeps per period), the prediction as the node
 #            runs it (float, 1 RK4 step per period);
 #   sim16    the simulator at 16 substeps (the prediction as base): the ground truth refined;
@@ -17,46 +18,28 @@
 # PASSES_DIR: keep the passes' CSVs there (default: a temporary directory, removed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-[ -x build/release/sim/agat-sim ] || { echo "prediction_convergence: build first: cmake --preset release && cmake --build --preset release" >&2; exit 1; }
 out=docs/results/prediction
-if [ -n "${PASSES_DIR:-}" ]; then
-  work=$PASSES_DIR
-  mkdir -p "$work"
-else
-  work=$(mktemp -d)
-  trap 'rm -rf "$work"' EXIT
-fi
-pass() {  # name, then the environment for sim/prediction_sweeps.sh
-  local name=$1
-  shift
-  echo "== prediction convergence: $name" >&2
-  rm -rf "${work:?}/$name"
-  env OUT="$work/$name" MODELS=exact KEEP_CSV=1 "$@" sim/prediction_sweeps.sh > /dev/null
-}
-pass base
-pass sim16 SIM_SUBSTEPS=16
-pass float2 PREDICT_EXTRA="--predict-substeps 2"
-pass float4 PREDICT_EXTRA="--predict-substeps 4"
-pass double4 PREDICT_EXTRA="--predict-scalar double --predict-substeps 4"
+PASS_LABEL="prediction convergence"
+# shellcheck source=sim/prediction_passes.sh
+. sim/prediction_passes.sh
+pass base PREDICT_EXTRA="--predict-divergence 0"
+pass sim16 SIM_SUBSTEPS=16 PREDICT_EXTRA="--predict-divergence 0"
+pass float2 PREDICT_EXTRA="--predict-divergence 0 --predict-substeps 2"
+pass float4 PREDICT_EXTRA="--predict-divergence 0 --predict-substeps 4"
+pass double4 PREDICT_EXTRA="--predict-divergence 0 --predict-scalar double --predict-substeps 4"
 
 python3 - "$work" <<'PY' | tee "$work/convergence.md"
-import csv, glob, os, sys
+import os, sys
 work = sys.argv[1]
+sys.path.insert(0, os.path.join(os.getcwd(), "sim"))
+from prediction_cells import load as load_pass
 def load(name):
-    cells = {}
-    for f in sorted(glob.glob(os.path.join(work, name, "exact", "*", "sweep.csv"))):
-        m = os.path.basename(os.path.dirname(f))
-        for r in csv.DictReader(open(f)):
-            bounded = r["t_envelope_s"] == "" and r["stop"] == "duration"
-            cells[(m, r["x"], r["y"])] = (bounded, r["t_envelope_s"] or r["stop"], r["predict"] == "accept")
-    if not cells:
-        sys.exit("prediction_convergence: no cells in pass " + name)
-    return cells
+    return load_pass(work, name, "prediction_convergence")
 base, sim16 = load("base"), load("sim16")
 if set(base) != set(sim16):
     sys.exit("prediction_convergence: the passes have different cells")
-differ = sorted(k for k in base if base[k][0] != sim16[k][0])
-agree = [k for k in base if base[k][0] == sim16[k][0]]
+differ = sorted(k for k in base if base[k]["bounded"] != sim16[k]["bounded"])
+agree = [k for k in base if base[k]["bounded"] == sim16[k]["bounded"]]
 print("The simulator against itself: %d of %d cells change their label (bounded for 20 s or not)"
       % (len(differ), len(base)))
 print("between 4 and 16 RK4 substeps per period.")
@@ -64,13 +47,13 @@ print()
 print("| map | x | y | 4 substeps | 16 substeps |")
 print("|---|---|---|---|---|")
 def show(v):
-    return "bounded" if v[0] else "escapes at " + v[1] + (" s" if v[1][:1].isdigit() else "")
+    return "bounded" if v["bounded"] else "escapes at " + v["t"] + (" s" if v["t"][:1].isdigit() else "")
 for k in differ:
     print("| %s | %s | %s | %s | %s |" % (k[0], k[1], k[2], show(base[k]), show(sim16[k])))
 print()
 print("| prediction | false accepts / refusals against the simulator at 4 substeps | at 16 | on the %d cells where 4 and 16 agree |" % len(agree))
 print("|---|---|---|---|")
-labels = [("base", "float, 1 RK4 step per period (the node's)"), ("float2", "float, 2 substeps"),
+labels = [("base", "float, 1 RK4 step per period (the node's, without its shadow)"), ("float2", "float, 2 substeps"),
           ("float4", "float, 4 substeps (the simulator's integration)"),
           ("double4", "double, 4 substeps (the simulator's computation)")]
 for name, label in labels:
@@ -78,18 +61,18 @@ for name, label in labels:
     if set(p) != set(base):
         sys.exit("prediction_convergence: pass " + name + " has different cells")
     def count(truth, keys):
-        fa = sum(1 for k in keys if p[k][2] and not truth[k][0])
-        fr = sum(1 for k in keys if not p[k][2] and truth[k][0])
+        fa = sum(1 for k in keys if p[k]["accept"] and not truth[k]["bounded"])
+        fr = sum(1 for k in keys if not p[k]["accept"] and truth[k]["bounded"])
         return "%d / %d" % (fa, fr)
     print("| %s | %s | %s | %s |" % (label, count(base, base), count(sim16, base), count(base, agree)))
 print()
 p = load("base")
-left = sorted(k for k in agree if p[k][2] and not base[k][0])
-print("The node's prediction's false accepts where the simulator at 4 and 16 substeps agrees:")
+left = sorted(k for k in agree if p[k]["accept"] and not base[k]["bounded"])
+print("The node's prediction's false accepts without its shadow where the simulator at 4 and 16 substeps agrees:")
 print()
 print("| map | x | y | the simulator: escapes at [s] (4 / 16 substeps) |")
 print("|---|---|---|---|")
 for k in left:
-    print("| %s | %s | %s | %s / %s |" % (k[0], k[1], k[2], base[k][1], sim16[k][1]))
+    print("| %s | %s | %s | %s / %s |" % (k[0], k[1], k[2], base[k]["t"], sim16[k]["t"]))
 PY
 cp "$work/convergence.md" "$out/convergence.md"

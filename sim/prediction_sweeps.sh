@@ -5,8 +5,9 @@
 #
 # Every cell of the existing grids is run twice: in the simulator (the direct loop, 20 s,
 # as the maps are made) and through the firmware's prediction (fw/arming_prediction.hpp,
-# float as on the MCU, horizon 20 s = the run, from the cell's initial state; agat-sim
-# sweep --predict 20). Envelope |dq_act| < 20 rad/s for both (the claim maps' files have
+# float as on the MCU, horizon 20 s = the run, from the cell's initial state, with the node's
+# default shadow, supervisor.predict_shadow_q_rad / _dq_rad_s / predict_divergence_rad; agat-sim
+# sweep --predict 20; without the shadow and its bound: sim/prediction_shadow.sh). Envelope |dq_act| < 20 rad/s for both (the claim maps' files have
 # none: it is set to 20 here). A cell is bounded when the simulator keeps every actuated
 # |dq| inside the envelope for 20 s without a fault; a false refusal is a refused bounded
 # cell, a false accept an accepted cell that is not bounded.

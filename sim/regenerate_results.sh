@@ -70,6 +70,10 @@ sim/prediction_sweeps.sh >&2
 # substeps and the prediction at 2 and 4 substeps in float and at 4 in double (about 30
 # minutes on 2 cores); docs/results/prediction/convergence.md.
 sim/prediction_convergence.sh >&2
+# Its shadow: how far a start one LSB away parts from it, and the false accepts and refusals
+# of each divergence bound, at half and full resolution (a few minutes on 2 cores);
+# docs/results/prediction/shadow.md.
+sim/prediction_shadow.sh >&2
 
 # The null-space task in motion (issue #10 item 4): two cells of the four-link-p3 start x rate
 # sweep (docs/results/null-space/four-link-p3-rate-{off,on}.csv), each before (task off) and

@@ -73,7 +73,8 @@ struct PredictionVerdict {
   Scalar dq_rad_s{};           // refused on the envelope: that joint's predicted velocity then
   Scalar threshold_rad_s{};    // refused on the envelope: its envelope; diverged: the divergence bound [rad]
   Scalar max_abs_dq_act_rad_s{};  // the largest predicted actuated |dq| so far
-  Scalar max_divergence_rad{};    // with the shadow: the largest |q - q_shadow| so far (+inf once it is lost)
+  Scalar max_divergence_rad{};    // with the shadow: the largest |q - q_shadow| so far, as angles where the
+                                  // loop is periodic (DivergenceOk); +inf once the shadow is lost
   Scalar max_dq_divergence_rad_s{};  // and the largest |dq - dq_shadow| (+inf once it is lost)
   ErrorCode cause = ErrorCode::kOk;  // kPredictedEscape, kPredictionDiverged, the law's refusal code, kNonFiniteOutput
   std::int64_t steps_done = 0;       // model steps taken (free + closed loop)

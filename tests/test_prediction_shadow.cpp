@@ -95,7 +95,6 @@ TEST_CASE("the shadow from the same start is the same computation", "[prediction
     const auto& b = twin.prediction.Run(&twin.control, twin.clocks, twin.q_rad, twin.dq_rad_s, twin.lo_Nm,
                                         twin.hi_Nm, twin.env_rad_s, twin.period_s, horizon);
     CHECK(b.max_divergence_rad == 0.0f);
-    CHECK(b.max_dq_divergence_rad_s == 0.0f);
     CHECK(a.max_divergence_rad == 0.0f);  // no shadow: not measured
     CHECK(b.state == a.state);
     CHECK(b.t_s == a.t_s);

@@ -243,6 +243,10 @@ int SweepCommand(const std::string& scenario_path, const std::vector<std::string
     predict.scalar = extras.predict_scalar == "double" ? sim::PredictScalar::kDouble : sim::PredictScalar::kFloat;
     predict.substeps = extras.predict_substeps;
     const fw::SupervisorConfig<double>& sup = s.fw.supervisor;
+    // The options override the scenario's keys for this host-side prediction
+    // only. They are not written into the scenario: the simulated node reads
+    // the same supervisor.predict_* keys, and its run must stay the one the
+    // scenario describes.
     auto pick = [](double given, double scenario) { return std::isnan(given) ? scenario : given; };
     predict.shadow = sim::PredictShadow{pick(extras.predict_shadow_q_rad, sup.predict_shadow_q_rad),
                                         pick(extras.predict_shadow_dq_rad_s, sup.predict_shadow_dq_rad_s),

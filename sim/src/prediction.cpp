@@ -53,7 +53,6 @@ PredictionResult PredictTyped(const Scenario& s, double horizon_s, double envelo
   r.cause = v.cause;
   r.max_abs_dq_act_rad_s = static_cast<double>(v.max_abs_dq_act_rad_s);
   r.max_divergence_rad = static_cast<double>(v.max_divergence_rad);
-  r.max_dq_divergence_rad_s = static_cast<double>(v.max_dq_divergence_rad_s);
   r.steps = static_cast<long>(v.steps_done);
   return r;
 }

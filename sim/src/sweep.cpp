@@ -170,7 +170,7 @@ std::string SweepCsv(const std::vector<Cell>& cells) {
   bool predicted = false;
   for (const Cell& c : cells) predicted = predicted || c.predicted;
   std::string out = "x,y,class,final_abs_e,t_converge_s,max_abs_u1_Nm,max_abs_dq1_rad_s,t_escape_s,stop,t_envelope_s";
-  out += predicted ? ",predict,predict_t_s,predict_joint,predict_cause,predict_divergence_rad,predict_dq_divergence_rad_s\n" : "\n";
+  out += predicted ? ",predict,predict_t_s,predict_joint,predict_cause,predict_divergence_rad\n" : "\n";
   for (const Cell& c : cells) {
     const SummaryAccumulator& m = c.result.summary;
     AppendNumber(&out, c.x);
@@ -200,8 +200,6 @@ std::string SweepCsv(const std::vector<Cell>& cells) {
       if (p.refused) out += fw::ErrorName(p.cause);
       out += ',';
       if (c.predicted) AppendNumber(&out, p.max_divergence_rad);
-      out += ',';
-      if (c.predicted) AppendNumber(&out, p.max_dq_divergence_rad_s);
     }
     out += '\n';
   }

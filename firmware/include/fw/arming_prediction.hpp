@@ -75,7 +75,6 @@ struct PredictionVerdict {
   Scalar max_abs_dq_act_rad_s{};  // the largest predicted actuated |dq| so far
   Scalar max_divergence_rad{};    // with the shadow: the largest |q - q_shadow| so far, as angles where the
                                   // loop is periodic (DivergenceOk); +inf once the shadow is lost
-  Scalar max_dq_divergence_rad_s{};  // and the largest |dq - dq_shadow| (+inf once it is lost)
   ErrorCode cause = ErrorCode::kOk;  // kPredictedEscape, kPredictionDiverged, the law's refusal code, kNonFiniteOutput
   std::int64_t steps_done = 0;       // model steps taken (free + closed loop)
 };
@@ -151,9 +150,9 @@ class ArmingPrediction {
                          std::uint32_t max_steps) {
     if (verdict_.state != PredictionState::kRunning) return verdict_;
     const auto& part = control->partition();
-    wrap_actuated_ = !control->posture_stiffness();
+    const bool wrap_actuated = !control->posture_stiffness();  // see DivergenceOk
     if (free_left_ == 0 && i_ >= horizon_steps_) {  // a zero horizon: the measured state only
-      if (Check(part, envelope_rad_s, period_s)) verdict_.state = PredictionState::kAccepted;
+      if (Check(part, envelope_rad_s, period_s, wrap_actuated)) verdict_.state = PredictionState::kAccepted;
       return verdict_;
     }
     for (std::uint32_t n = 0; n < max_steps; ++n) {
@@ -164,7 +163,7 @@ class ArmingPrediction {
         ++verdict_.steps_done;
       } else {
         // The running checks at step i (t = i * period after the first torque).
-        if (!Check(part, envelope_rad_s, period_s)) return verdict_;
+        if (!Check(part, envelope_rad_s, period_s, wrap_actuated)) return verdict_;
         std::array<ReferenceSample<Scalar>, L> refs;
         for (std::size_t j = 0; j < static_cast<std::size_t>(L); ++j) refs[j] = clocks[j].Sample(k_first_ + i_);
         const auto& o = control->Step(refs, x_.q_rad, x_.dq_rad_s, period_s);
@@ -174,7 +173,7 @@ class ArmingPrediction {
           const auto& os = control->Step(refs, shadow_.q_rad, shadow_.dq_rad_s, period_s);
           if (os.state == ControlState::kStopped) {
             LoseShadow();
-            if (!DivergenceOk(part, period_s)) return verdict_;
+            if (!DivergenceOk(part, period_s, wrap_actuated)) return verdict_;
           } else {
             Integrate(Clamp(part, os.torque_Nm, torque_lo_Nm, torque_hi_Nm), period_s, &shadow_);
           }
@@ -184,7 +183,7 @@ class ArmingPrediction {
         ++verdict_.steps_done;
       }
       if (free_left_ == 0 && i_ >= horizon_steps_) {  // the state at the horizon, checked as well
-        if (Check(part, envelope_rad_s, period_s)) verdict_.state = PredictionState::kAccepted;
+        if (Check(part, envelope_rad_s, period_s, wrap_actuated)) verdict_.state = PredictionState::kAccepted;
         return verdict_;
       }
     }
@@ -233,13 +232,14 @@ class ArmingPrediction {
   void LoseShadow() {
     shadow_lost_ = true;
     verdict_.max_divergence_rad = std::numeric_limits<Scalar>::infinity();
-    verdict_.max_dq_divergence_rad_s = std::numeric_limits<Scalar>::infinity();
   }
 
   // The shadow's checks at step i_ (after the prediction's passed): its
   // state finite and inside the envelope, else it is lost; then its
   // divergence from the prediction. False: refused (kPredictionDiverged).
-  bool DivergenceOk(const JointPartition<N, L>& part, Scalar period_s) {
+  // wrap_actuated: the actuated joints compared as angles too (false under
+  // the null-space task's posture stiffness, ControlStep::posture_stiffness).
+  bool DivergenceOk(const JointPartition<N, L>& part, Scalar period_s, bool wrap_actuated) {
     if (!shadow_on_) return true;
     int worst = -1;
     if (!shadow_lost_) {
@@ -253,12 +253,8 @@ class ArmingPrediction {
         }
       };
       for (int p = 0; p < L; ++p) compare(part.Pas(p), true);
-      for (int a = 0; a < kM; ++a) compare(part.Act(a), wrap_actuated_);
+      for (int a = 0; a < kM; ++a) compare(part.Act(a), wrap_actuated);
       if (!(d_max <= verdict_.max_divergence_rad)) verdict_.max_divergence_rad = d_max;  // NaN: +inf below
-      for (int i = 0; i < N; ++i) {
-        const Scalar d = std::fabs(shadow_.dq_rad_s(i) - x_.dq_rad_s(i));
-        if (d > verdict_.max_dq_divergence_rad_s) verdict_.max_dq_divergence_rad_s = d;
-      }
       if (!std::isfinite(d_max)) LoseShadow();
     }
     if (!(verdict_.max_divergence_rad <= divergence_rad_) && std::isfinite(divergence_rad_)) {
@@ -270,7 +266,7 @@ class ArmingPrediction {
   }
   // The node's running checks on the predicted state at step i_: finite,
   // every actuated |dq| below its envelope. False: refused.
-  bool Check(const JointPartition<N, L>& part, const VecN& envelope_rad_s, Scalar period_s) {
+  bool Check(const JointPartition<N, L>& part, const VecN& envelope_rad_s, Scalar period_s, bool wrap_actuated) {
     if (!x_.q_rad.allFinite() || !x_.dq_rad_s.allFinite()) {
       Refuse(-1, Scalar(0), Scalar(0), period_s, ErrorCode::kNonFiniteOutput);
       return false;
@@ -294,7 +290,7 @@ class ArmingPrediction {
         }
       }
     }
-    return DivergenceOk(part, period_s);
+    return DivergenceOk(part, period_s, wrap_actuated);
   }
 
   const Verdict& Refuse(int joint, Scalar dq, Scalar threshold, Scalar period_s, ErrorCode cause) {
@@ -357,7 +353,6 @@ class ArmingPrediction {
   State shadow_{};  // the shadow, from the measured state plus the offsets
   bool shadow_on_ = false;
   bool shadow_lost_ = false;  // escaped, refused by the law or non-finite while the prediction was not
-  bool wrap_actuated_ = true;  // the actuated joints compared as angles (no posture stiffness)
   Scalar shadow_q_offset_rad_{};
   Scalar shadow_dq_offset_rad_s_{};
   Scalar divergence_rad_{};

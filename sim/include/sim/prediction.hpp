@@ -24,7 +24,6 @@ struct PredictionResult {
   fw::ErrorCode cause = fw::ErrorCode::kOk;  // predicted_escape, or the law's refusal code
   double max_abs_dq_act_rad_s = 0.0;         // the largest predicted actuated |dq|
   double max_divergence_rad = 0.0;           // with a shadow: the largest |q - q_shadow| as angles (+inf: lost)
-  double max_dq_divergence_rad_s = 0.0;      // and the largest |dq - dq_shadow|
   long steps = 0;                            // model steps taken
 };
 

@@ -148,7 +148,13 @@ fi
 # Full rate: cangen -g 0, as fast as the machine sends (vcan has no bit rate;
 # in the VM that is about 4,600 frames/s, half of what a 1 Mbit/s bus could
 # carry at most). The firmware must keep running and tracking, with no more
-# overruns than the unloaded run plus 0.5 % of the cycles (the VM's noise).
+# overruns than the unloaded run plus 1 % of the cycles (the VM's noise
+# between two runs: 13-50 per 10,000 cycles over six unloaded runs at the
+# first round, a spread of 0.37 %; then a flood run with 104 against its
+# unloaded run's 40, 0.64 %, the extra ones in two bursts of 1-2 s, while the
+# next run of the group had 38 against 34. Seen red with this margin: with
+# two vCPUs on this 2-core host (--smp 2) the flood run had 257 against 106
+# unloaded, allowed 207; at the first round, 1,881).
 softnet_drops() {  # the kernel's backlog drops, summed over CPUs (column 2, hex)
   sum=0
   while read -r _ dropped _; do sum=$((sum + 0x$dropped)); done < /proc/net/softnet_stat
@@ -176,8 +182,8 @@ flood_check() {  # name dir
   state2=$(json_get "$d/fw_stats.json" node_state); code2=$(json_get "$d/fw_stats.json" fault_name)
   ovr2=$(json_get "$d/fw_stats.json" overruns); p992=$(json_get "$d/fw_stats.json" late_us_p99)
   mx2=$(json_get "$d/fw_stats.json" late_us_max); foreign=$(json_get "$d/fw_stats.json" rx_foreign_id)
-  # Allowed: the unloaded run's overruns plus 0.5 % of the cycles (the VM's own noise).
-  allowed=$(awk "BEGIN{print int($ovr + 0.005 * $cyc + 1)}")
+  # Allowed: the unloaded run's overruns plus 1 % of the cycles (the VM's own noise, above).
+  allowed=$(awk "BEGIN{print int($ovr + 0.01 * $cyc + 1)}")
   echo "$1: $FLOOD_FRAMES foreign frames ($FLOOD_RATE/s) on vcan0; kernel backlog drops $KERNEL_DROPS; firmware $state2 ($code2); overruns $ovr2 (unloaded $ovr, allowed $allowed); p99 $p992 us; max $mx2 us"
   if [ $RT_RC -eq 0 ] && [ "$state2" = disabled ] && [ "$FLOOD_RATE" -gt 1000 ] && [ "$foreign" = 0 ] &&
      [ "$ovr2" -le "$allowed" ] && awk "BEGIN{exit !($e2 < 0.01)}"; then

@@ -4,8 +4,8 @@
 # config generator. Host only: it uses exceptions and yaml-cpp.
 find_package(yaml-cpp REQUIRED)
 
-add_library(agat_config STATIC src/yaml_field.cpp src/node_config_yaml.cpp src/output_files.cpp src/fw_log.cpp
-                               src/board_header.cpp)
+add_library(agat_config STATIC src/yaml_field.cpp src/node_config_yaml.cpp src/config_issue_text.cpp
+                               src/output_files.cpp src/fw_log.cpp src/board_header.cpp)
 target_include_directories(agat_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(agat_config PUBLIC agat_core yaml-cpp PRIVATE agat_hal_stm32f4)
 target_compile_options(agat_config PRIVATE -Wall -Wextra -Werror)

@@ -146,8 +146,9 @@ fi
 
 # ---- 4. the same under a cangen flood of a foreign ID ----
 # Full rate: cangen -g 0, as fast as the machine sends (vcan has no bit rate;
-# in the VM that is about 4,600 frames/s, half of what a 1 Mbit/s bus could
-# carry at most). The firmware must keep running and tracking, with no more
+# in the VM that was about 4,600 frames/s at the first round, half of what a
+# 1 Mbit/s bus could carry at most, and 14,700-34,400 frames/s in the runs of
+# 2026-12-21, more than such a bus could). The firmware must keep running and tracking, with no more
 # overruns than the unloaded run plus 1 % of the cycles (the VM's noise
 # between two runs: 13-50 per 10,000 cycles over six unloaded runs at the
 # first round, a spread of 0.37 %; then a flood run with 104 against its

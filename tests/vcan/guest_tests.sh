@@ -145,25 +145,33 @@ else
 fi
 
 # ---- 4. the same under a cangen flood of a foreign ID ----
-# Full rate: cangen -g 0, as fast as the machine sends (vcan has no bit rate;
-# in the VM that was about 4,600 frames/s at the first round, half of what a
-# 1 Mbit/s bus could carry at most, and 14,700-34,400 frames/s in the runs of
-# 2026-12-21, more than such a bus could). The firmware must keep running and tracking, with no more
+# At the line rate of a 1 Mbit/s bus: cangen -g 1 -c 9, bursts of 9 frames
+# at most once a millisecond. An 8-byte standard data frame is at least 111
+# bits (ISO 11898-1's frame format: SOF 1, identifier 11, RTR 1, IDE 1, r0 1,
+# DLC 4, data 64, CRC 15 and its delimiter 1, ACK slot and delimiter 2, EOF 7,
+# intermission 3), so no bus carries more than 9,009 such frames/s, and bit
+# stuffing makes it fewer. In the VM a sleep takes longer than asked: 5,036
+# and 3,201 frames/s in two runs (-g 0.111, one frame per gap, gave only
+# 1,797). vcan has no bit rate: with -g 0 the VM sent as fast as it could,
+# 4,600 frames/s at the first round and 14,700-34,400 on 2026-12-21, beyond
+# any bus, and the overrun check below failed in 2 of 4 runs that day (104
+# against 40 unloaded, and 148 against 44 in CI, the extra ones in bursts of
+# 1-2 s): the VM's CPU sharing with a load that no bus can put on the
+# firmware. The firmware must keep running and tracking, with no more
 # overruns than the unloaded run plus 1 % of the cycles (the VM's noise
 # between two runs: 13-50 per 10,000 cycles over six unloaded runs at the
-# first round, a spread of 0.37 %; then a flood run with 104 against its
-# unloaded run's 40, 0.64 %, the extra ones in two bursts of 1-2 s, while the
-# next run of the group had 38 against 34. Seen red with this margin: with
-# two vCPUs on this 2-core host (--smp 2) the flood run had 257 against 106
-# unloaded, allowed 207; at the first round, 1,881).
+# first round, a spread of 0.37 %; 0.64 % in the first of the runs above).
+# With -g 1 -c 9: 40 against 45, and 83 against 50. The check is seen red
+# at -g 0: the CI run above (allowed 145), and two vCPUs on this 2-core host
+# (--smp 2: 257 against 106, allowed 207).
 softnet_drops() {  # the kernel's backlog drops, summed over CPUs (column 2, hex)
   sum=0
   while read -r _ dropped _; do sum=$((sum + 0x$dropped)); done < /proc/net/softnet_stat
   echo $sum
 }
 tx_packets() { cat /sys/class/net/vcan0/statistics/tx_packets; }
-flood_run() {  # dir gap_ms
-  cangen vcan0 -g "$2" -I 123 -L 8 -D i -p 1 > /dev/null 2>&1 &
+flood_run() {  # dir gap_ms burst
+  cangen vcan0 -g "$2" -c "$3" -I 123 -L 8 -D i -p 1 > /dev/null 2>&1 &
   gen_pid=$!
   drops0=$(softnet_drops)
   tx0=$(tx_packets)
@@ -193,7 +201,7 @@ flood_check() {  # name dir
     result "$1" FAIL "rc $RT_RC, firmware $state2 ($code2), $FLOOD_RATE frames/s, foreign seen $foreign, overruns $ovr2 (allowed $allowed), |e| $e2"
   fi
 }
-flood_run "$OUT/flood" 0
+flood_run "$OUT/flood" 1 9
 flood_check cangen_flood "$OUT/flood"
 fi
 

@@ -10,13 +10,6 @@
 namespace agatcfg {
 namespace {
 
-using detail::CountKey;
-using detail::kCountKeys;
-using detail::kLimitKeys;
-using detail::kValueKeys;
-using detail::Sup;
-using detail::ValueKey;
-
 std::string Hex(std::uint32_t v) {
   static const char* digits = "0123456789abcdef";
   std::string s;

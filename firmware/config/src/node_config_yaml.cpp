@@ -12,13 +12,6 @@
 namespace agatcfg {
 namespace {
 
-using detail::CountKey;
-using detail::kCountKeys;
-using detail::kLimitKeys;
-using detail::kValueKeys;
-using detail::Sup;
-using detail::ValueKey;
-
 fw::LinkParams<double> ReadLink(const Field& f, const std::string& suffix, bool pendubot) {
   // Pendubot format: keys m1, l1, lc1, I1, b1, fc1 in the model map;
   // n-link format: keys m, l, lc, I, b, fc in one list entry.

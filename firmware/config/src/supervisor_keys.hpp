@@ -8,7 +8,6 @@
 #include "fw/supervisor.hpp"
 
 namespace agatcfg {
-namespace detail {
 
 using Sup = fw::SupervisorConfig<double>;
 
@@ -61,5 +60,4 @@ inline const ValueKey kLimitKeys[] = {
     {"travel_rad", &Sup::travel_limit_rad, true},
 };
 
-}  // namespace detail
 }  // namespace agatcfg
